@@ -37,7 +37,7 @@ try:
         t_started = time.time() - t0
         col.send(col.pub_cancel, doc["id"])
         fin = col.wait_status(doc["id"], E.TERMINAL, s0, 600)
-        print(f"butterflies {n}: doc {len(text)/1e6:.2f} MB, send -> started {t_started:.3f} s, "
+        print(f"butterflies {n}: latency {st.get('latency')}; doc {len(text)/1e6:.2f} MB, send -> started {t_started:.3f} s, "
               f"approach {st.get('approach_setpoints')} setpoints, windowed {st.get('windowed')}, terminal {fin['state']} ({fin.get('reason')})", flush=True)
 finally:
     if col: col.close()

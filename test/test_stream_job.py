@@ -129,3 +129,56 @@ def test_planned_in_a_process_of_its_own_the_job_is_the_same(robot, chain):
     far = line_document((3000.0, 30.0), (3100.0, 30.0))
     with pytest.raises(PlanRejected, match="unreachable"):
         RemoteStreamJob(far, planner_config(), CFG, 1e-3)
+
+
+def test_the_planning_process_serves_job_after_job_and_a_stopped_job_leaks_nothing(robot, chain):
+    """One server process plans every job (no process start per job); a job stopped after its
+    first chunks leaves none of its messages to the next; a server that died is replaced."""
+    import os
+    import signal
+
+    from nurbs_interp_ros.ros import stream_worker as sw
+    doc, cfg = chain
+    local = start_stream_job(doc, cfg, CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik))
+    q_local = np.concatenate([c.q for c in local.chunks()])
+    sw.shut_down_servers()
+    assert sw.warm_up(CFG)
+    first = sw.RemoteStreamJob(doc, cfg, CFG, 1e-3)
+    pid = first._server.proc.pid
+    it = first.chunks()
+    next(it), next(it)                         # two chunks taken, more on their way (credit 3)
+    first.close()
+    second = sw.RemoteStreamJob(doc, cfg, CFG, 1e-3)
+    try:
+        assert second._server.proc.pid == pid and second.number == first.number + 1
+        assert np.array_equal(np.concatenate([c.q for c in second.chunks()]), q_local)
+    finally:
+        second.close()
+    os.kill(pid, signal.SIGKILL)               # the server dies between jobs
+    sw._SERVERS[0].proc.join(timeout=10)
+    third = sw.RemoteStreamJob(doc, cfg, CFG, 1e-3)
+    try:
+        assert third._server.proc.pid != pid
+        assert np.array_equal(third.first.q, q_local[:len(third.first)])
+    finally:
+        third.close()
+        sw.shut_down_servers()
+
+
+def test_a_server_that_dies_during_a_job_fails_it_with_the_reason(chain):
+    import os
+    import signal
+
+    from nurbs_interp_ros.ros import stream_worker as sw
+    doc, cfg = chain
+    job = sw.RemoteStreamJob(doc, cfg, CFG, 1e-3, credit=1)
+    try:
+        it = job.chunks()
+        next(it)
+        os.kill(job._server.proc.pid, signal.SIGKILL)
+        with pytest.raises(RuntimeError, match="ended unexpectedly"):
+            for _ in it:
+                pass
+    finally:
+        job.close()
+        sw.shut_down_servers()

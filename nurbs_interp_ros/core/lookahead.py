@@ -211,7 +211,8 @@ class LookaheadPlanner:
 
     # -- sampling and checking ----------------------------------------------------------------------
     def _block_samples(self, i: int, v_start: float, v_end: float, clock: BlockClock):
-        """Block i's S-curve and its samples (cached: a block is sampled again only if changed)."""
+        """Block i's S-curve and its samples (cached: a block is sampled again only if changed);
+        u is filled in by :meth:`_sample`, for all new blocks in one u(s) evaluation."""
         w = self.window
         key = (w.u[i], w.u[i + 1], v_start, v_end, w.cap[i], clock.n, clock.frac)
         hit = self._cache.get(key)
@@ -220,18 +221,22 @@ class LookaheadPlanner:
             nxt = clock.advanced(prof.duration, self.period)
             k = np.arange(clock.first_sample, nxt.first_sample)
             st = prof.evaluate(np.clip(clock.tau(k, self.period), 0.0, prof.duration))
-            s = w.s[i] + st.s
-            u = self.chain.u_of_s(s) if k.size else np.zeros(0)
-            hit = self._cache[key] = (prof, nxt, k, s, st.v, st.a, st.j, u)
+            hit = self._cache[key] = [prof, nxt, k, w.s[i] + st.s, st.v, st.a, st.j, None]
         return hit
 
     def _sample(self, speeds: np.ndarray, f: int, end: bool) -> _Sampled:
         w = self.window
         parts, per_block, clocks, profiles = [], [], [w.clock], []
         for i in range(f):
-            prof, nxt, *arrays = self._block_samples(i, float(speeds[i]), float(speeds[i + 1]), clocks[-1])
-            parts.append(arrays)
-            per_block.append(arrays[0].size), clocks.append(nxt), profiles.append(prof)
+            hit = self._block_samples(i, float(speeds[i]), float(speeds[i + 1]), clocks[-1])
+            parts.append(hit)
+            per_block.append(hit[2].size), clocks.append(hit[1]), profiles.append(hit[0])
+        new = [h for h in parts if h[7] is None]
+        if new:                      # u(s) of every newly sampled block at once
+            u_new = self.chain.u_of_s(np.concatenate([h[3] for h in new]))
+            for h, u in zip(new, np.split(u_new, np.cumsum([h[3].size for h in new])[:-1])):
+                h[7] = u
+        parts = [h[2:] for h in parts]
         if end:       # the end state at the first period at or after the end of the motion
             z = np.zeros(1)
             parts.append((np.array([clocks[-1].first_sample]), np.array([w.s[-1]]), z, z, z, np.ones(1)))

@@ -49,12 +49,13 @@ from ..config import node_defaults
 from .feedback import Feedback
 from .jobreport import StreamRecord, end_of_job
 from .jobs import SHUTDOWN, Cancel, JobQueue
+from .latency import StartLatency
 from .realtime import PERIOD, PERIOD_NS, set_normal_scheduling, set_realtime, sleep_until, stamp_msg
 from .setpoints import approach, approach_setpoints, curve_setpoints, make_stop, quat_xyzw
 from .shutdown import parameter_descriptor, run_node
 from .stream_feed import ChunkFeed
 from .planning import Job, plan_stream_job  # noqa: F401 - Job: the streamer's job type
-from .stream_worker import warm_up
+from .stream_worker import shut_down_servers, warm_up
 from .transport import rclpy_api
 from .watch import RobotWatch, drive_refusal
 
@@ -128,6 +129,7 @@ class PlannerNode(ros.rclpy.node.Node):
         self._shut_down = False
         self._stopped_in_time = True
         self._feed = None                  # the running windowed job's ChunkFeed
+        self._latency = StartLatency()     # where the time to the first setpoint goes
         self._threads = [threading.Thread(target=self._plan_loop, name="planner", daemon=True),
                          threading.Thread(target=self._stream_loop, name="streamer", daemon=True)]
         for t in self._threads:
@@ -195,6 +197,7 @@ class PlannerNode(ros.rclpy.node.Node):
         from nurbs_interp_ros.config import read_document
         from nurbs_interp_ros.core.document import DocumentError, sent_id
         auto = self.jobs.next_id()
+        t_rx = time.perf_counter()
         try:
             doc = read_document(msg.data)
         except DocumentError as exc:
@@ -207,7 +210,11 @@ class PlannerNode(ros.rclpy.node.Node):
         if (busy := drive_refusal(self.feedback.drive)) is not None:
             self.status(job_id, "rejected", reason=busy)
             return
+        self._latency.mark(job_id, "received", t_rx)
+        self._latency.mark(job_id, "parsed")
         refusal = self.jobs.submit(job_id, doc)
+        if refusal is not None and not refusal.duplicate:
+            self._latency.drop(job_id)
         if refusal is not None and refusal.duplicate:
             # not under the live job's id: a client waiting for that job's terminal status
             # must not take this rejection for it
@@ -229,7 +236,7 @@ class PlannerNode(ros.rclpy.node.Node):
     # ------------------------------------------------------------------ planning
     def _plan_loop(self) -> None:
         set_normal_scheduling()
-        warm_up()                     # the windowed planner's process server, before any job
+        warm_up(self.robot_cfg)       # the windowed planner's process, before any job
         while not self._stop.is_set():
             # Plan only while nothing streams: planning in this process competes with the
             # streamer for the GIL (measured: lateness p99 47 -> 219 ms on 2 shared vCPUs).
@@ -238,8 +245,11 @@ class PlannerNode(ros.rclpy.node.Node):
                 return
             job_id, doc = item
             try:
+                self._latency.mark(job_id, "planning")
                 job = self.plan_job(job_id, doc)
+                self._latency.mark(job_id, "planned")
             except Exception as exc:  # noqa: BLE001 - rejected or (a bug) failed: keep serving
+                self._latency.drop(job_id)
                 self.jobs.planning_failed()
                 with self._report:     # a job the shutdown took over was reported cancelled
                     if not self.jobs.abandoned(job_id):
@@ -247,13 +257,11 @@ class PlannerNode(ros.rclpy.node.Node):
                 continue
             # "accepted" goes out before the job is handed to the streamer, so it always
             # precedes "started"; the job stays planning (cancellable) until handed over.
-            jj = job.joints
             with self._report:
                 if not self.jobs.abandoned(job_id):     # windowed: length, duration at the end
-                    self.status(job_id, "accepted", **(job.stream.accepted_status() if job.stream else dict(
-                        blocks=len(jj.plan.blocks), length=jj.plan.total_length * jj.scale,
-                        duration=jj.plan.duration, setpoints=int(len(jj.q)), units="m, s")))
+                    self.status(job_id, "accepted", **job.accepted_status())
             if not self.jobs.planned(job):
+                self._latency.drop(job_id)
                 with self._report:
                     if not self.jobs.abandoned(job_id):
                         self.status(job_id, "cancelled", reason=SHUTDOWN if self.jobs.closed
@@ -264,19 +272,6 @@ class PlannerNode(ros.rclpy.node.Node):
                                float(self.params["stream.windowed_above_s"]))
 
     # ------------------------------------------------------------------ streaming
-    def _wait_ready(self, timeout: float) -> str | None:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end and not self._stop.is_set():
-            if self._cancel.is_set():
-                return None                    # run_job reports the cancel
-            fresh = time.monotonic_ns() - self.feedback.state_rx_ns < self.watch.timeout_ns
-            if fresh and self.feedback.has_state and self.pub_js.get_subscription_count() > 0:
-                return None
-            time.sleep(0.01)
-        if time.monotonic_ns() - self.feedback.state_rx_ns >= self.watch.timeout_ns:
-            return f"no joint_states within {timeout:g} s (is sim_node running?)"
-        return f"no joint_setpoints subscriber within {timeout:g} s"
-
     def _stream_loop(self) -> None:
         while not self._stop.is_set():
             item = self.jobs.next_to_stream()
@@ -301,7 +296,8 @@ class PlannerNode(ros.rclpy.node.Node):
 
     def run_job(self, job: Job) -> None:
         p = self.params
-        why = self._wait_ready(float(p["state_timeout"]))
+        why = self.watch.wait_ready(float(p["state_timeout"]), self.pub_js.get_subscription_count,
+                                    self._stop, self._cancel)
         if self._cancel.is_set():              # cancelled while waiting for the sim: no motion yet
             if self.jobs.cancel_reason == SHUTDOWN:
                 self.status(job.id, "cancelled", reason=SHUTDOWN,
@@ -325,12 +321,13 @@ class PlannerNode(ros.rclpy.node.Node):
         n_app = len(motion)
         seq_app = approach_setpoints(motion, self.robot)
         seq_curve = self._feed = ChunkFeed(sj, start=n_app) if sj else curve_setpoints(jj, start=n_app)
-        from nurbs_interp_ros.robot.curve import BaseFrameCurve
-        c1 = BaseFrameCurve.from_document(doc, self.robot_cfg.placement)(np.array([1.0]))[0]
+        from nurbs_interp_ros.robot.curve import to_base
+        curve = sj.curve if sj is not None else jj.plan.curve      # the job's own NurbsCurve
+        c1 = to_base(curve(np.array([1.0])), float(doc.length_scale_to_m), self.robot_cfg.placement)[0]
         self.feedback.collect(True)
         self.watch.start()
         drive0 = dict(self.feedback.drive)
-        self.status(job.id, "started", approach_setpoints=n_app,
+        self.status(job.id, "started", latency=self._latency.started(job.id), approach_setpoints=n_app,
                     approach_duration=n_app * PERIOD, curve_setpoints=None if sj else int(len(jj.q)),
                     start_q=q_now.tolist(), windowed=sj is not None)
 
@@ -427,6 +424,7 @@ class PlannerNode(ros.rclpy.node.Node):
         # shutdown abandoned (it reports nothing more; a daemon thread)
         for t, wait in zip(self._threads, (0.0 if self.jobs.planning else 0.5, 0.5)):
             t.join(timeout=wait)
+        shut_down_servers()
         super().destroy_node()
 
 

@@ -27,6 +27,14 @@ class Job:
     table: Any             # core.arclength.ArcLengthTable of joints.plan.curve (None: windowed)
     stream: Any = None     # robot.stream_job.StreamJob
 
+    def accepted_status(self) -> dict:
+        """The 'accepted' status fields (a windowed job's length and duration come with 'done')."""
+        if self.stream is not None:
+            return self.stream.accepted_status()
+        jj = self.joints
+        return dict(blocks=len(jj.plan.blocks), length=jj.plan.total_length * jj.scale,
+                    duration=jj.plan.duration, setpoints=int(len(jj.q)), units="m, s")
+
 
 def plan_stream_job(job_id: str, doc, planner_cfg, robot_cfg, robot, ik, windowed_above_s: float = 0.0) -> Job:
     """What the planning worker does with a queued document (see the module docstring)."""

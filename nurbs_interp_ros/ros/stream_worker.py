@@ -4,22 +4,30 @@ The plan, the IK and the checks of a windowed job (robot.stream_job) run while t
 in the node's process they would share the GIL with the 1 kHz streamer, and a planning thread
 preempted while it holds the GIL stalls the stream (measured on two chained butterflies on this
 shared 2-core machine: lateness p99 81-393 ms with a thread, against 9-40 ms planned whole).
-:class:`RemoteStreamJob` starts the job in a child process (multiprocessing "forkserver", its
-server preloaded with the planning modules) and reads the chunks it sends; the child produces at
-most ``credit`` chunks ahead of what the node has taken. It offers what ros.stream_feed and the
-node use of a StreamJob: ``doc``, ``first``, ``horizon``, ``scale``, ``period``, ``curve``
-(``plan.curve``), ``chunks()``, ``accepted_status()``, ``done_status()``, ``close()``. A problem
-found by the child is raised again in the node as the same kind of exception (PlanRejected with
-its index, time, joint and reason).
+
+The planning process is started once (:func:`warm_up`, multiprocessing "forkserver", with the
+planning modules imported and the robot model built) and serves one job after another
+(:class:`PlanningServer`): a job costs no process start, no imports and no model loading
+(measured: 0.1-0.5 s of the time to the first setpoint when every job had a process of its own).
+:class:`RemoteStreamJob` hands a job to an idle server (a new one if none is idle or one died)
+and reads the chunks it sends; the server produces at most ``credit`` chunks ahead of what the
+node has taken. Messages carry the job's number, so nothing of a stopped job reaches the next.
+It offers what ros.stream_feed and the node use of a StreamJob: ``doc``, ``first``,
+``horizon``, ``scale``, ``period``, ``curve`` (``plan.curve``), ``chunks()``,
+``accepted_status()``, ``done_status()``, ``close()``. A problem found by the server is raised
+again in the node as the same kind of exception (PlanRejected with its index, time, joint and
+reason).
 """
 from __future__ import annotations
 
+import itertools
 import multiprocessing as mp
 import pickle
+import threading
 import traceback
 from types import SimpleNamespace
 
-__all__ = ["RemoteStreamJob", "warm_up"]
+__all__ = ["PlanningServer", "RemoteStreamJob", "warm_up"]
 
 PRELOAD = ["numpy", "pinocchio", "nurbs_interp_ros.robot.stream_job", "nurbs_interp_ros.core.lookahead"]
 _CONTEXT = None
@@ -34,23 +42,7 @@ def _context():
     return _CONTEXT
 
 
-def _noop() -> None:
-    pass
-
-
-def warm_up() -> bool:
-    """Start the fork server (and its preloaded imports) now, so the first job does not wait;
-    False if it could not be started (a job then tries again, and fails with the reason)."""
-    try:
-        p = _context().Process(target=_noop, daemon=True)
-        p.start()
-        p.join(timeout=60)
-    except OSError:
-        return False
-    return True
-
-
-# ---------------------------------------------------------------------------------- the child
+# ---------------------------------------------------------------------------------- the server
 def _pack(chunk) -> dict:
     sm = chunk.samples
     return {"k0": chunk.k0, "t": chunk.t, "q": chunk.q, "targets": chunk.targets, "last": chunk.last,
@@ -70,37 +62,160 @@ def _problem(exc: BaseException):
     return ("fields", type(exc).__name__, str(exc), fields)
 
 
-def _child(conn, doc, planner_cfg, robot_cfg, period: float, credit: int) -> None:
+class _Models:
+    """The robot model and IK per robot configuration, built once in the server."""
+
+    def __init__(self):
+        self._built: dict[bytes, tuple] = {}
+
+    def get(self, robot_cfg):
+        from nurbs_interp_ros.robot.ik import PenIk
+        from nurbs_interp_ros.robot.model import RobotModel
+        key = pickle.dumps(robot_cfg)
+        if key not in self._built:
+            robot = RobotModel(robot_cfg.model)
+            self._built[key] = (robot, PenIk(robot, robot_cfg.ik))
+        return self._built[key]
+
+
+def _serve(conn, robot_cfg) -> None:
+    """The planning server's main loop: ("job", n, ...) messages, one job at a time; anything
+    addressed to a job no longer running is ignored. Ends when the node closes the pipe."""
+    models = _Models()
+    try:
+        if robot_cfg is not None:
+            models.get(robot_cfg)
+        conn.send(("ready",))
+        pending = None
+        while True:
+            msg = pending or conn.recv()
+            pending = None
+            if msg[0] == "job":
+                pending = _run_job(conn, models, *msg[1:])
+    except (EOFError, BrokenPipeError, KeyboardInterrupt):
+        return                                       # the node went away
+
+
+def _run_job(conn, models, n, doc, planner_cfg, robot_cfg, period: float, credit: int):
+    """Plan job ``n`` and send its chunks; returns a next job's message that arrived meanwhile."""
     from nurbs_interp_ros.robot.job import REJECTIONS
     from nurbs_interp_ros.robot.stream_job import start_stream_job
     try:
         try:
-            job = start_stream_job(doc, planner_cfg, robot_cfg, period=period)
+            robot, ik = models.get(robot_cfg)
+            job = start_stream_job(doc, planner_cfg, robot_cfg, period=period, robot=robot, ik=ik)
         except REJECTIONS as exc:
-            conn.send(("rejected", _problem(exc)))
-            return
-        conn.send(("first", _pack(job.first), job.horizon))
+            conn.send((n, "rejected", _problem(exc)))
+            return None
+        conn.send((n, "first", _pack(job.first), job.horizon))
         rest = job.chunks()
         next(rest)                                   # the first chunk, sent already
         try:
             for chunk in rest:
                 while credit <= 0 or conn.poll():
                     msg = conn.recv()
+                    if msg[0] == "job":
+                        return msg                   # the node moved on without a stop
+                    if msg[1] != n:
+                        continue                     # for a job that has ended
                     if msg[0] == "stop":
-                        return
-                    credit += msg[1]
-                conn.send(("chunk", _pack(chunk)))
+                        conn.send((n, "stopped"))
+                        return None
+                    credit += msg[2]
+                conn.send((n, "chunk", _pack(chunk)))
                 credit -= 1
-            conn.send(("done", job.done_status()))
+            conn.send((n, "done", job.done_status()))
         except REJECTIONS as exc:
-            conn.send(("problem", _problem(exc)))
+            conn.send((n, "problem", _problem(exc)))
     except (EOFError, BrokenPipeError, KeyboardInterrupt):
-        return                                       # the node went away or stopped the job
-    except Exception:  # noqa: BLE001 - a bug: its traceback goes to the node
+        raise
+    except Exception:  # noqa: BLE001 - a bug: its traceback goes to the node; the server goes on
+        conn.send((n, "error", traceback.format_exc()))
+    return None
+
+
+class PlanningServer:
+    """One planning process and its pipe (see the module docstring); ``busy`` while a job uses it."""
+
+    def __init__(self, robot_cfg=None, timeout: float = 120.0):
+        ctx = _context()
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_serve, args=(child, robot_cfg), name="windowed_planner", daemon=True)
+        self.proc.start()
+        child.close()
+        self.busy = False
+        if not self.conn.poll(timeout):
+            self.close()
+            raise RuntimeError(f"windowed planner process: not ready within {timeout:g} s")
+        msg = self.recv()
+        if msg[0] != "ready":
+            raise RuntimeError(f"windowed planner process: unexpected {msg[0]!r} at start")
+
+    def alive(self) -> bool:
+        return self.proc.is_alive() and not self.conn.closed
+
+    def recv(self):
         try:
-            conn.send(("error", traceback.format_exc()))
-        except (EOFError, BrokenPipeError):
-            pass
+            return self.conn.recv()
+        except (EOFError, OSError):
+            code = self.proc.exitcode
+            raise RuntimeError(f"windowed planner process ended unexpectedly (exit code {code})") from None
+
+    def send(self, msg) -> bool:
+        try:
+            self.conn.send(msg)
+            return True
+        except (BrokenPipeError, OSError, EOFError):
+            return False
+
+    def close(self) -> None:
+        self.conn.close()
+        self.proc.join(timeout=2.0)
+        if self.proc.is_alive():
+            self.proc.terminate()
+            self.proc.join(timeout=2.0)
+
+
+_SERVERS: list[PlanningServer] = []
+_LOCK = threading.Lock()
+_NUMBERS = itertools.count(1)
+
+
+def warm_up(robot_cfg=None) -> bool:
+    """Start a planning server now (imports done, ``robot_cfg``'s model built), so the first job
+    does not wait; False if it could not be started (a job then tries again, and fails with the
+    reason)."""
+    try:
+        server = PlanningServer(robot_cfg)
+    except (OSError, RuntimeError):
+        return False
+    with _LOCK:
+        _SERVERS.append(server)
+    return True
+
+
+def _take_server(robot_cfg) -> PlanningServer:
+    with _LOCK:
+        for dead in [s for s in _SERVERS if not s.busy and not s.alive()]:
+            _SERVERS.remove(dead)
+            dead.close()
+        for server in _SERVERS:
+            if not server.busy:
+                server.busy = True
+                return server
+    server = PlanningServer(robot_cfg)
+    server.busy = True
+    with _LOCK:
+        _SERVERS.append(server)
+    return server
+
+
+def shut_down_servers() -> None:
+    """Close every planning server (their processes end)."""
+    with _LOCK:
+        servers, _SERVERS[:] = list(_SERVERS), []
+    for server in servers:
+        server.close()
 
 
 # ---------------------------------------------------------------------------------- the node
@@ -123,26 +238,32 @@ class _Chunk(SimpleNamespace):
 
 class RemoteStreamJob:
     """See the module docstring. Raises one of robot.job.REJECTIONS (or RuntimeError for a bug in
-    the child) from the constructor when the start-up check refuses the job."""
+    the server) from the constructor when the start-up check refuses the job."""
 
     def __init__(self, doc, planner_cfg, robot_cfg, period: float, credit: int = 3):
         from nurbs_interp_ros.core.plan import curve_from_document
         from nurbs_interp_ros.robot.model import pen_down_rotation
         self.doc, self.period, self.scale = doc, float(period), float(doc.length_scale_to_m)
         self.rotation = pen_down_rotation(robot_cfg.placement)
-        self.curve = curve_from_document(doc)
         self._done_status = None
-        ctx = _context()
-        self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_child, args=(child, doc, planner_cfg, robot_cfg, self.period, int(credit)),
-                                 name="windowed_planner", daemon=True)
-        self._proc.start()
-        child.close()
-        msg = self._recv()
+        self._ended = False
+        self._read_lock = threading.RLock()
+        self._server = _take_server(robot_cfg)
+        self.number = next(_NUMBERS)
+        if not self._server.send(("job", self.number, doc, planner_cfg, robot_cfg, self.period, int(credit))):
+            self.close()
+            raise RuntimeError("windowed planner process: the job could not be sent (the process ended)")
+        self.curve = curve_from_document(doc)        # while the server plans the first chunk
+        try:
+            msg = self._recv()
+        except RuntimeError:
+            self.close()
+            raise
         if msg[0] == "rejected":
             self.close()
             _raise(msg[1])
         if msg[0] != "first":
+            self._ended = True
             self.close()
             raise RuntimeError(f"windowed planner process: {msg[1] if len(msg) > 1 else msg[0]}")
         self.first, self.horizon = self._chunk(msg[1]), msg[2]
@@ -153,11 +274,17 @@ class RemoteStreamJob:
                       samples=SimpleNamespace(u=d["u"], s=d["s"], v=d["v"], a=d["a"], j=d["j"]))
 
     def _recv(self):
-        try:
-            return self._conn.recv()
-        except EOFError:
-            code = self._proc.exitcode
-            raise RuntimeError(f"windowed planner process ended unexpectedly (exit code {code})") from None
+        """The next message of this job (those of an earlier job are dropped); a message that
+        ends the job marks it ended. Under the read lock: the feed's thread and close() read."""
+        with self._read_lock:
+            if self._ended:
+                return ("stopped",)
+            while True:
+                msg = self._server.recv()
+                if msg[0] == self.number:
+                    if msg[1] in ("done", "problem", "error", "rejected", "stopped"):
+                        self._ended = True
+                    return msg[1:]
 
     @property
     def plan(self):
@@ -168,13 +295,12 @@ class RemoteStreamJob:
         while True:
             msg = self._recv()
             if msg[0] == "chunk":
-                try:
-                    self._conn.send(("credit", 1))
-                except (BrokenPipeError, OSError):
-                    pass                             # the child has sent everything and ended
+                self._server.send(("credit", self.number, 1))
                 yield self._chunk(msg[1])
             elif msg[0] == "done":
                 self._done_status = msg[1]
+                return
+            elif msg[0] == "stopped":
                 return
             elif msg[0] == "problem":
                 _raise(msg[1])
@@ -188,14 +314,28 @@ class RemoteStreamJob:
     def done_status(self) -> dict:
         return dict(self._done_status or {"windowed": True})
 
-    def close(self) -> None:
-        try:
-            self._conn.send(("stop",))
-        except (OSError, EOFError, BrokenPipeError):
-            pass
-        self._proc.join(timeout=2.0)
-        if self._proc.is_alive():
-            self._proc.terminate()
-            self._proc.join(timeout=2.0)
-        self._conn.close()
-
+    def close(self, timeout: float = 5.0) -> None:
+        """Stop the job; once the server has confirmed it (its messages up to then are read
+        here or by the feed's thread) the server is free for the next job. A server that does
+        not confirm within ``timeout`` is ended. Idempotent."""
+        import time
+        server = getattr(self, "_server", None)
+        if server is None or getattr(self, "_closing", False):
+            return
+        self._closing = True
+        if not self._ended:
+            server.send(("stop", self.number))
+        end = time.monotonic() + timeout
+        while not self._ended and time.monotonic() < end:
+            with self._read_lock:
+                if not self._ended and server.conn.poll(0.05):
+                    try:
+                        self._recv()
+                    except RuntimeError:         # the process ended: nothing more comes
+                        self._ended = True
+        if not self._ended:
+            with _LOCK:
+                if server in _SERVERS:
+                    _SERVERS.remove(server)
+            server.close()
+        server.busy = False

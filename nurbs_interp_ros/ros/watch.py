@@ -54,6 +54,23 @@ class RobotWatch:
         self.timeout_ns = int(timeout_s * 1e9)
         self._alive = self._prev = time.monotonic_ns()
 
+    def wait_ready(self, timeout: float, subscribers, stop, cancel) -> str | None:
+        """Wait up to ``timeout`` [s] for fresh joint_states and a joint_setpoints subscriber
+        (``subscribers()`` > 0): None when ready or once ``cancel`` is set (the caller reports
+        the cancel), else why not (also when ``stop`` ended the wait early)."""
+        fb = self.fb
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and not stop.is_set():
+            if cancel.is_set():
+                return None
+            fresh = time.monotonic_ns() - fb.state_rx_ns < self.timeout_ns
+            if fresh and fb.has_state and subscribers() > 0:
+                return None
+            time.sleep(0.01)
+        if time.monotonic_ns() - fb.state_rx_ns >= self.timeout_ns:
+            return f"no joint_states within {timeout:g} s (is sim_node running?)"
+        return f"no joint_setpoints subscriber within {timeout:g} s"
+
     def start(self) -> None:
         """Restart the liveness clock (a job begins)."""
         self._alive = self._prev = time.monotonic_ns()
