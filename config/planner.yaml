@@ -16,7 +16,7 @@
     stream:
       lead: 0.005                  # first setpoint stamp = stream start + lead [s]
       spin: 0.0002                 # busy-wait this long before each deadline [s]
-      windowed_above_s: 6.0        # curves longer than this at the feedrate (control polygon) are planned as they stream; 0 = always whole
+      windowed_above_s: 0.0        # curves longer than this at the feedrate (control polygon) are planned as they stream (0: every curve; a first setpoint within 0.5 s whatever the length); shorter ones are planned whole first (e.g. 1e9: always whole) [s]
     realtime_priority: 0           # >0: SCHED_FIFO priority of the node's threads (planning worker excepted) if permitted
     state_timeout: 10.0            # wait this long for joint_states and a joint_setpoints subscriber [s]
     feedback_settle: 0.3           # tool_pose collected after the last setpoint stamp [s]

@@ -682,3 +682,48 @@ def test_butterfly_limits_equal_the_config_defaults():
 def test_sent_id_names_the_job_of_a_rejected_document(text, expected):
     from nurbs_interp_ros.core.document import sent_id
     assert sent_id(text) == expected
+
+
+_POISON = st.sampled_from([float("nan"), float("inf"), True, False, "1.5", None, 10**309, [1.0], {"x": 1}])
+
+
+@settings(max_examples=300, deadline=None)
+@given(data=st.data(), dim=st.sampled_from([2, 3]), degree=st.integers(1, 3))
+def test_the_fast_path_for_plain_number_arrays_parses_as_the_element_by_element_one(data, dim, degree):
+    """core.document reads arrays of plain numbers at once (numpy); anything else goes element by
+    element. Both give the same arrays, or the same error naming the same field: plain arrays,
+    and plain arrays with one element made bad (a non-number, a bool, a numeric string, NaN, a
+    huge integer, a nested array) or one point of another dimension."""
+    from nurbs_interp_ros.core import document as D
+    count = data.draw(st.integers(degree + 1, degree + 6), label="count")
+    num = st.one_of(st.floats(-1e3, 1e3, allow_nan=False), st.integers(-10, 10))
+    points = data.draw(st.lists(st.lists(num, min_size=dim, max_size=dim), min_size=count, max_size=count),
+                       label="points")
+    weights = data.draw(st.one_of(st.none(), st.lists(st.floats(0.1, 5.0), min_size=count, max_size=count)),
+                        label="weights")
+    where = data.draw(st.sampled_from(["none", "point", "weight", "dimension"]), label="where")
+    if where == "point":
+        points[data.draw(st.integers(0, count - 1))][data.draw(st.integers(0, dim - 1))] = data.draw(_POISON)
+    elif where == "weight" and weights is not None:
+        weights[data.draw(st.integers(0, count - 1))] = data.draw(st.one_of(_POISON, st.just(0.0), st.just(-1)))
+    elif where == "dimension":
+        points[data.draw(st.integers(0, count - 1))].append(1.0)
+    raw = {"units": "mm", "degree": degree, "control_points": points,
+           "limits": {k: 1.0 for k in LIMIT_KEYS}}
+    if weights is not None:
+        raw["weights"] = weights
+
+    def parse():
+        try:
+            d = parse_document(copy.deepcopy(raw), default_limits)
+            return ("ok", d.control_points.tolist(), d.weights.tolist(), d.knots.tolist())
+        except DocumentError as exc:
+            return ("error", str(exc))
+    fast = parse()
+    real = D._plain_floats
+    D._plain_floats = lambda items, ndim: None         # the element-by-element parse only
+    try:
+        slow = parse()
+    finally:
+        D._plain_floats = real
+    assert fast == slow

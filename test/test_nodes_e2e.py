@@ -10,6 +10,7 @@ then holds/skips setpoints (counted, but the contour error is no longer the trac
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 import sys
@@ -110,8 +111,9 @@ def _audit(pids):
         assert not bad, f"pid {pid}: UDP socket off loopback: {bad}"
 
 
-@pytest.fixture(scope="module")
-def system():
+@contextlib.contextmanager
+def running_system(planner_args=()):
+    """sim_node + planner_node (``planner_args``: extra ROS arguments) and a Collector."""
     from nurbs_interp_ros.ros.transport import rclpy_api
     dom = test_domain_id()
     env = loopback_env(dom)
@@ -120,7 +122,7 @@ def system():
     try:
         for mod, cfg, extra in (
                 ("sim_node", "sim.yaml", ["-p", f"jitter_buffer:={JITTER_BUFFER}"]),
-                ("planner_node", "planner.yaml", [])):
+                ("planner_node", "planner.yaml", list(planner_args))):
             procs.append(subprocess.Popen(
                 [sys.executable, "-m", f"nurbs_interp_ros.ros.{mod}", "--ros-args",
                  "--params-file", str(ROOT / "config" / cfg), "-r", f"__ns:={NAMESPACE}", *extra],
@@ -146,6 +148,12 @@ def system():
                 p.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+@pytest.fixture(scope="module")
+def system():
+    with running_system() as s:
+        yield s
 
 
 def _run_curve(col, text, job, timeout=60.0):
@@ -180,9 +188,14 @@ def test_butterfly_streams_every_setpoint(system):
 
     assert [s["state"] for s in seq] == ["accepted", "started", "done"], seq
     acc, started, done = seq
-    assert acc["blocks"] > 0 and acc["length"] == pytest.approx(0.3716, abs=1e-3)
-    n_app, n_curve = started["approach_setpoints"], started["curve_setpoints"]
-    assert n_curve == round(acc["duration"] * 1000) + 1
+    # planned as it streams (stream.windowed_above_s 0): length and duration come with 'done';
+    # the number of setpoints is the whole-job plan's (same junction speeds)
+    assert acc["windowed"] and started["windowed"] and acc["horizon_setpoints"] > 0
+    assert done["length"] == pytest.approx(0.3716, abs=1e-3)
+    n_app, n_curve = started["approach_setpoints"], done["curve_setpoints"]
+    from nurbs_interp_ros.core.plan import plan_curve
+    assert n_curve == round(done["duration"] * 1000) + 1 == len(plan_curve(load_document(BUTTERFLY)).samples.t)
+    assert started["latency"]["started"] < 5.0 and set(started["latency"]) >= {"parsed", "planned"}
     stamps = np.array([t for t, _ in sps], np.int64)
     assert len(sps) == n_app + n_curve == done["setpoints"], (len(sps), n_app, n_curve)
     assert np.all(np.diff(stamps) == 1_000_000), "setpoints not in order 1 ms apart by stamp"
@@ -209,7 +222,7 @@ def test_bad_curve_rejected_then_good_curve_runs(system):
     col.send(col.pub_curve, '{"units": "mm", "degree": ' + "9" * 5000 + "}")   # int digit limit
     end, seq, sps, feed = _run_curve(col, json.dumps(SHORT), "short", 60)
     assert [s["state"] for s in seq] == ["accepted", "started", "done"], seq
-    assert len(sps) == seq[1]["approach_setpoints"] + seq[1]["curve_setpoints"]
+    assert len(sps) == seq[1]["approach_setpoints"] + end["curve_setpoints"]
     assert end["u_end"] == 1.0
     assert all(p.poll() is None for p in procs)
     with col.lock:
@@ -218,18 +231,18 @@ def test_bad_curve_rejected_then_good_curve_runs(system):
     assert "nested too deeply" in rejected[2]["reason"] and "JSON" in rejected[3]["reason"], rejected
 
 
-def test_cancel_mid_curve_stops_within_limits(system):
+def check_cancel_mid_curve(col, job_id="bf-cancel"):
+    """Cancel the butterfly 1.5 s into the curve: a stop along the path within the limits."""
     from nurbs_interp_ros.config import load_document
-    col, procs, _ = system
     lim = load_document(BUTTERFLY).limits
     scale = 1e-3
     vmax, amax, jmax = lim.feedrate * scale, lim.max_tangential_acceleration * scale, \
         lim.max_jerk * scale
     text = json.loads(BUTTERFLY.read_text())
-    text["id"] = "bf-cancel"
+    text["id"] = job_id
     s0, _, f0 = col.mark()
     col.send(col.pub_curve, json.dumps(text))
-    col.wait_status("bf-cancel", ("started",), s0, 60)
+    started = col.wait_status(job_id, ("started",), s0, 60)
     end = time.time() + 30
     while time.time() < end:
         with col.lock:
@@ -238,7 +251,7 @@ def test_cancel_mid_curve_stops_within_limits(system):
             break
         time.sleep(0.01)
     col.send(col.pub_cancel, "")
-    fin = col.wait_status("bf-cancel", TERMINAL, s0, 30)
+    fin = col.wait_status(job_id, TERMINAL, s0, 30)
     time.sleep(0.3)
     assert fin["state"] == "cancelled", fin
     with col.lock:
@@ -254,6 +267,12 @@ def test_cancel_mid_curve_stops_within_limits(system):
     v_fd = np.diff(s) / 1e-3
     assert np.max(np.abs(v_fd - 0.5 * (v[1:] + v[:-1]))) < 0.01 * vmax
     print("\ncancelled:", json.dumps(fin))
+    return started, fin
+
+
+def test_cancel_mid_curve_stops_within_limits(system):
+    started, _ = check_cancel_mid_curve(system[0])
+    assert started["windowed"], started
 
 
 def test_unreachable_curve_rejected_by_plan_check(system):

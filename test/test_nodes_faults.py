@@ -64,6 +64,13 @@ def limits():
     return robot, DriveConfig.from_params(SIM, robot, cfg.limits).limits
 
 
+def _curve_setpoints(curve) -> int:
+    """Setpoints of the curve (u = 0 .. 1) by the whole-job core plan: the windowed job the node
+    streams has the same number (same junction speeds; tested in test_lookahead)."""
+    from nurbs_interp_ros.core.plan import plan_curve
+    return len(plan_curve(read_document(json.dumps(curve))).samples.t)
+
+
 def _job(name, curve=CURVE):
     return json.dumps({**curve, "id": name})
 
@@ -124,7 +131,7 @@ def test_sim_killed_mid_curve_fails_the_job_feedback_lost(rig, tmp_path):
     latency = end["detected_ns"] - t_kill
     assert latency <= FEEDBACK_TIMEOUT * 1e9 + LATENCY_BAR_NS, latency
     # streaming stopped at the detection, before the end of the curve
-    assert end["setpoints"] < started["approach_setpoints"] + started["curve_setpoints"], end
+    assert end["setpoints"] < started["approach_setpoints"] + _curve_setpoints(LONG), end
     assert end["last_stamp_ns"] - end["detected_ns"] < 0.1e9
     data = _finish(rig, rec, tmp_path / "bag")
     assert setpoints_in(data, end["first_stamp_ns"], end["last_stamp_ns"]) == end["setpoints"]
@@ -191,7 +198,7 @@ def test_planner_stopped_then_continued_reports_the_drive_fault(rig, tmp_path, l
     assert end["state"] == "failed" and end["reason"].startswith(
         "drive fault: setpoint_stream_lost"), end
     assert end["detected_ns"] > t_cont     # on resuming, before the curve's end
-    assert end["setpoints"] < started["approach_setpoints"] + started["curve_setpoints"], end
+    assert end["setpoints"] < started["approach_setpoints"] + _curve_setpoints(CURVE), end
     data = _finish(rig, rec, tmp_path / "bag")
     t_rest, _, _ = _assert_rest(data, fault["fault"]["stamp_ns"], robot, lim)
     assert setpoints_in(data, end["first_stamp_ns"], end["last_stamp_ns"]) == end["setpoints"]
@@ -284,7 +291,7 @@ def test_quick_stop_mid_curve_then_enable_and_a_new_job(rig, tmp_path, limits):
     _, end = w.wait_status("quick-stop", ("failed", "done", "cancelled"), s0, 30)
     assert end["state"] == "failed" and end["reason"].startswith("drive quick_stop_active"), end
     assert end["detected_ns"] > t_cmd      # and streaming stopped then, before the curve's end:
-    assert end["setpoints"] < started["approach_setpoints"] + started["curve_setpoints"], end
+    assert end["setpoints"] < started["approach_setpoints"] + _curve_setpoints(CURVE), end
     w.wait_drive(lambda d: d.get("state") == "quick_stop_active" and d["motion"] == "at_rest"
                  and d["buffered"] == 0, d0, what="quick_stop_active at rest, buffer played")
     w.send(w.pub_command, "fault_reset")                    # option code 6: stays until enable

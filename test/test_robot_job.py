@@ -11,7 +11,8 @@ from nurbs_interp_ros.robot.config import RobotConfig
 def test_offline_cli_and_node_stream_the_same_joint_setpoints(tmp_path, butterfly_path,
                                                               butterfly_doc):
     """nurbs_plan --robot's joints.csv against what planner_node's planning worker and stream
-    assembly give for the same document (without DDS: the functions the node calls)."""
+    assembly give for the same document with whole-job planning (stream.windowed_above_s above
+    the curve's length; without DDS: the functions the node calls)."""
     from nurbs_interp_ros.cli import plan_main
     from nurbs_interp_ros.config import planner_config
     from nurbs_interp_ros.robot.config import load_robot_config
@@ -29,7 +30,7 @@ def test_offline_cli_and_node_stream_the_same_joint_setpoints(tmp_path, butterfl
     robot_cfg = load_robot_config(DEFAULTS["robot_config"] or None)     # as PlannerNode does
     robot = RobotModel(robot_cfg.model)
     job = plan_stream_job("bf", butterfly_doc, planner_config(method=DEFAULTS["method"]),
-                          robot_cfg, robot, PenIk(robot, robot_cfg.ik))
+                          robot_cfg, robot, PenIk(robot, robot_cfg.ik), windowed_above_s=1e9)
     n_app = 787                                          # any approach length: only an offset
     seq = curve_setpoints(job.joints, start=n_app)
     rows = [seq.get(k) for k in range(n_app, len(seq))]
@@ -51,6 +52,45 @@ def test_offline_cli_and_node_stream_the_same_joint_setpoints(tmp_path, butterfl
                                rtol=1e-15, atol=0)
     summ = json.loads((tmp_path / "summary.json").read_text())
     assert summ["robot"]["setpoints"] == len(q_node)
+
+
+def test_the_default_windowed_node_stream_matches_the_offline_plan(tmp_path, butterfly_path,
+                                                                   butterfly_doc):
+    """With the default (every curve planned as it streams) the node's setpoints are the whole
+    plan's up to its time stretch (< one period over the job): the same count, the same last
+    setpoint (C(1)), and every pen target within V x T of the offline one."""
+    from nurbs_interp_ros.cli import plan_main
+    from nurbs_interp_ros.config import planner_config
+    from nurbs_interp_ros.robot.config import load_robot_config
+    from nurbs_interp_ros.robot.pipeline import read_csv
+    from nurbs_interp_ros.ros.planner_node import DEFAULTS, plan_stream_job
+    from nurbs_interp_ros.ros.stream_feed import ChunkFeed
+
+    assert DEFAULTS["stream.windowed_above_s"] == 0.0
+    assert plan_main([str(butterfly_path), "--out", str(tmp_path), "--robot"]) == 0
+    js = read_csv(tmp_path / "joints.csv")
+    q_cli = np.column_stack([js[f"q{i}"] for i in range(1, 7)])
+    pen_cli = np.column_stack([js["x"], js["y"], js["z"]])
+    robot_cfg = load_robot_config(DEFAULTS["robot_config"] or None)
+    job = plan_stream_job("bf", butterfly_doc, planner_config(method=DEFAULTS["method"]), robot_cfg,
+                          None, None, DEFAULTS["stream.windowed_above_s"])
+    assert job.joints is None and job.stream is not None          # windowed, in its process
+    feed = ChunkFeed(job.stream, start=0)
+    try:
+        rows = []
+        while True:
+            try:
+                rows.append(feed.get(len(rows)))
+            except IndexError:
+                break
+    finally:
+        feed.close()
+    q_node = np.array([r[0] for r in rows])
+    pen_node = np.array([r[2] for r in rows])
+    assert q_node.shape == q_cli.shape
+    vt = butterfly_doc.limits.feedrate * butterfly_doc.limits.period * 1e-3     # V T [m]
+    assert np.max(np.linalg.norm(pen_node - pen_cli, axis=1)) <= vt
+    assert rows[-1][3][0] == 1.0 and np.max(np.abs(q_node[-1] - q_cli[-1])) < 1e-9
 
 
 def _doc_with_period(butterfly_path, period):

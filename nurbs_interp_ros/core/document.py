@@ -130,6 +130,33 @@ def _number(value: Any, field: str) -> float:
     return out
 
 
+_PLAIN_NUMBERS = frozenset({float, int})
+
+
+def _plain_floats(items: Any, ndim: int) -> np.ndarray | None:
+    """``items`` as a float array when it is a JSON array of plain numbers (``ndim`` 1) or of
+    equally long arrays of 2 or 3 plain numbers (``ndim`` 2), all finite; else None, and the
+    element-by-element parse finds and names what is wrong. Plain: type float or int (not bool,
+    str, ...), checked before numpy converts, since numpy would also take "1.5" or True."""
+    if not isinstance(items, list) or not items:
+        return None
+    if ndim == 1:
+        if not {type(x) for x in items} <= _PLAIN_NUMBERS:
+            return None
+    else:
+        if {type(p) for p in items} != {list} or len({len(p) for p in items}) != 1 or len(items[0]) not in (2, 3):
+            return None
+        if not {type(x) for p in items for x in p} <= _PLAIN_NUMBERS:
+            return None
+    try:
+        out = np.array(items, dtype=np.float64)
+    except (OverflowError, ValueError, TypeError):
+        return None
+    if out.ndim != ndim or not np.all(np.isfinite(out)):
+        return None
+    return out
+
+
 def _as_list(value: Any, field: str, what: str) -> list:
     if isinstance(value, np.ndarray):
         return value.tolist()
@@ -187,6 +214,9 @@ def _check_keys(mapping: Mapping, allowed: tuple[str, ...], prefix: str) -> None
 
 def _parse_points(raw: Any, degree: int) -> np.ndarray:
     field = "control_points"
+    fast = _plain_floats(raw, 2)
+    if fast is not None and len(fast) >= degree + 1 and not np.all(fast == fast[0]):
+        return fast
     points = _as_list(raw, field, "an array of [x, y] or [x, y, z] points")
     rows: list[list[float]] = []
     dim = None
@@ -217,6 +247,9 @@ def _parse_points(raw: Any, degree: int) -> np.ndarray:
 def _parse_weights(raw: Any, count: int) -> np.ndarray:
     if raw is None:
         return np.ones(count)
+    fast = _plain_floats(raw, 1)
+    if fast is not None and len(fast) == count and np.all(fast > 0):
+        return fast
     items = _as_list(raw, "weights", "an array of numbers")
     if len(items) != count:
         raise DocumentError(
@@ -240,7 +273,10 @@ def _parse_knots(raw: Any, count: int, degree: int) -> np.ndarray:
             f"must have points + degree + 1 = {count} + {degree} + 1 = {expected} entries, "
             f"got {len(items)}",
         )
-    return unit_knots(np.array([_number(u, f"knots[{i}]") for i, u in enumerate(items)]), degree)
+    fast = _plain_floats(items, 1)
+    if fast is None:
+        fast = np.array([_number(u, f"knots[{i}]") for i, u in enumerate(items)])
+    return unit_knots(fast, degree)
 
 
 def _parse_limits(raw: Any, units: str, defaults: DefaultLimits) -> Limits:

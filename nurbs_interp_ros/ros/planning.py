@@ -2,8 +2,8 @@
 
 ``plan_stream_job`` plans it whole (robot.job.plan_joint_job: period check, core plan, IK and
 plan checks, as nurbs_plan --robot) with the arc-length table a stop along the path needs, or,
-for a curve longer than ``windowed_above_s`` of motion, starts it planned as it streams in a
-process of its own (ros.stream_worker.RemoteStreamJob, after its start-up check). Both raise one
+for a curve longer than ``windowed_above_s`` of motion (0: every curve), starts it planned as it
+streams in a process of its own (ros.stream_worker.RemoteStreamJob, after its start-up check). Both raise one
 of robot.job.REJECTIONS when the job cannot be done as asked.
 """
 from __future__ import annotations
@@ -39,7 +39,7 @@ class Job:
 def plan_stream_job(job_id: str, doc, planner_cfg, robot_cfg, robot, ik, windowed_above_s: float = 0.0) -> Job:
     """What the planning worker does with a queued document (see the module docstring)."""
     from nurbs_interp_ros.robot.stream_job import wants_windowed
-    if windowed_above_s > 0.0 and wants_windowed(doc, windowed_above_s):   # planned in a process
+    if wants_windowed(doc, windowed_above_s):        # planned as it streams, in a process
         return Job(job_id, None, None, RemoteStreamJob(doc, planner_cfg, robot_cfg, PERIOD))
     from nurbs_interp_ros.core.arclength import ArcLengthTable
     from nurbs_interp_ros.robot.job import plan_joint_job
