@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arclength import ArcLengthTable
+from .arclength import ArcLengthTable, _gauss_legendre
 from .nurbs import NurbsCurve
 from .segmentation import curvature_grid, find_corners, find_curvature_maxima, junction_speed_limit
 
@@ -83,13 +83,23 @@ class CurveCursor:
         self.target = float(target_length)
         self.corners = find_corners(curve)
         self._i = 0
-        self._count = FIRST_PIECE_GRID
+        self._count = self._first_count()
         self._s = 0.0
         self._index = 0
 
     @property
     def done(self) -> bool:
         return self._i >= self.n - 1
+
+    def _first_count(self) -> int:
+        """Grid samples of the first piece: FIRST_PIECE_GRID, fewer where those are much longer
+        than the target (a coarse grid on a long curve), so the first piece - and the work
+        before the first chunk - stays about ``target`` long."""
+        i1 = min(FIRST_PIECE_GRID, self.n - 1)
+        u = curvature_grid(self.n, 0, i1 + 1)
+        length = float(_gauss_legendre(self.curve, u[:1], u[-1:])[0])
+        per_sample = max(length / i1, 1e-300)
+        return int(np.clip(round(self.target / per_sample), MIN_PIECE_GRID, FIRST_PIECE_GRID))
 
     def next_piece(self) -> CurvePiece | None:
         if self.done:
