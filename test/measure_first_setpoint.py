@@ -26,7 +26,7 @@ try:
     end = time.time() + 60
     while time.time() < end and not (col.pub_curve.get_subscription_count() and col.drive):
         time.sleep(0.1)
-    time.sleep(0.5)
+    time.sleep(3.0)          # the planner's planning process starts after its subscriptions (warm_up)
     for n in [int(a) for a in sys.argv[1:]]:
         doc = butterfly_chain(n); doc["id"] = f"chain{n}"
         text = json.dumps(doc)
@@ -37,7 +37,8 @@ try:
         t_started = time.time() - t0
         col.send(col.pub_cancel, doc["id"])
         fin = col.wait_status(doc["id"], E.TERMINAL, s0, 600)
-        print(f"butterflies {n}: latency {st.get('latency')}; doc {len(text)/1e6:.2f} MB, send -> started {t_started:.3f} s, "
+        acc = next((s for s in col.status[s0:] if s.get("job") == doc["id"] and s["state"] == "accepted"), {})
+        print(f"butterflies {n}: latency {st.get('latency')}; server first chunk {acc.get('first_chunk_s')} s ({acc.get('first_chunk_cpu_s')} CPU); doc {len(text)/1e6:.2f} MB, send -> started {t_started:.3f} s, "
               f"approach {st.get('approach_setpoints')} setpoints, windowed {st.get('windowed')}, terminal {fin['state']} ({fin.get('reason')})", flush=True)
 finally:
     if col: col.close()

@@ -239,6 +239,13 @@ def test_chunk_size_does_not_change_the_samples_and_piece_size_only_rounding(but
     _, _, other = windowed(butterfly_doc, la=LookaheadConfig(chunk_samples=777))
     for name in ("t", "u", "s", "v", "a", "j", "points"):
         assert np.array_equal(getattr(other, name), getattr(smp, name)), name
+    # a short first chunk (the node's start-up) changes the chunking only
+    _, chunks, first = windowed(butterfly_doc, la=LookaheadConfig(first_chunk_samples=100))
+    assert [len(c) for c in chunks[:3]] == [100, 500, 500] and [c.k0 for c in chunks[:3]] == [0, 100, 600]
+    for name in ("t", "u", "s", "v", "a", "j", "points"):
+        assert np.array_equal(getattr(first, name), getattr(smp, name)), name
+    with pytest.raises(ValueError, match="first_chunk_samples"):
+        LookaheadConfig(first_chunk_samples=0)
     for piece_time in (0.3, 3.0):
         p2, _, s2 = windowed(butterfly_doc, la=LookaheadConfig(piece_time=piece_time))
         assert s2.t.size == smp.t.size

@@ -11,7 +11,7 @@ from nurbs_interp_ros.core.long_curves import curvature_samples_for
 from nurbs_interp_ros.robot.config import load_robot_config
 from nurbs_interp_ros.robot.ik import PenIk, PlanRejected
 from nurbs_interp_ros.robot.model import RobotModel
-from nurbs_interp_ros.robot.stream_job import start_stream_job, wants_windowed
+from nurbs_interp_ros.robot.stream_job import FIRST_CHUNK, start_stream_job, wants_windowed
 from nurbs_interp_ros.robot.synthetic import line_document
 from nurbs_interp_ros.ros.setpoints import PathStop
 from nurbs_interp_ros.ros.stream_feed import ChunkFeed
@@ -50,7 +50,7 @@ def test_short_curves_stay_whole_long_ones_stream_as_planned(butterfly_doc, chai
 def test_the_feed_hands_over_every_setpoint_as_whole_job_would(robot, chain):
     doc, cfg = chain
     job = start_stream_job(doc, cfg, CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik))
-    assert len(job.first) == job.planner.la.chunk_samples and job.first.k0 == 0
+    assert len(job.first) == job.planner.la.first_chunk_samples == FIRST_CHUNK and job.first.k0 == 0
     feed = ChunkFeed(job, start=7)
     rows = drain(feed, 7)
     feed.close()

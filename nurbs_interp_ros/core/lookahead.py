@@ -50,13 +50,15 @@ __all__ = ["LookaheadConfig", "SampleChunk", "LookaheadStats", "LookaheadPlanner
 
 @dataclass(frozen=True)
 class LookaheadConfig:
-    """chunk_samples: samples per chunk yielded; piece_braking_distances / piece_time: a curve
+    """chunk_samples: samples per chunk yielded (the first: first_chunk_samples, if given - a
+    small first chunk is checked and handed on sooner); piece_braking_distances / piece_time: a curve
     piece is about max(this many D(V), this many seconds at V) long; max_block_time: junction-free
     stretches longer than this many seconds at V are split; max_lookahead_time: the look-ahead
     (seconds at V) beyond which a decoupling block is forced; keep_records: keep every committed
     junction and block (small: a few per second of motion) for reports and tests."""
 
     chunk_samples: int = 500
+    first_chunk_samples: int | None = None
     piece_braking_distances: float = 4.0
     piece_time: float = 1.0
     max_block_time: float = 2.0
@@ -66,6 +68,8 @@ class LookaheadConfig:
     def __post_init__(self):
         if int(self.chunk_samples) < 1:
             raise ValueError(f"chunk_samples: must be >= 1, got {self.chunk_samples!r}")
+        if self.first_chunk_samples is not None and int(self.first_chunk_samples) < 1:
+            raise ValueError(f"first_chunk_samples: must be >= 1, got {self.first_chunk_samples!r}")
         for name in ("piece_braking_distances", "piece_time", "max_block_time", "max_lookahead_time"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
@@ -373,7 +377,8 @@ class LookaheadPlanner:
 
     def __iter__(self):
         t0 = time.perf_counter()
-        size = int(self.la.chunk_samples)
+        first = self.la.first_chunk_samples
+        size = int(self.la.chunk_samples if first is None else first)
         while not self.finished:
             if not self._step():
                 if self.cursor.done:
@@ -387,6 +392,7 @@ class LookaheadPlanner:
                 self._extend()
             while self._out_n > size or (self._out_n == size and not self.finished):
                 yield self._emit(size, False, t0)
+                size = int(self.la.chunk_samples)
         if self._out_n:
             yield self._emit(self._out_n, True, t0)
         self.stats.plan_time_s = time.perf_counter() - t0

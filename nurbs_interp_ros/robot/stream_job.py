@@ -29,6 +29,11 @@ from .stream_ik import JointChunk, JointStream, StopHorizon, stop_horizon
 
 __all__ = ["StreamJob", "start_stream_job", "wants_windowed", "polygon_seconds"]
 
+# Setpoints of the first chunk: the start-up check solves and checks it plus a path stop's
+# horizon (~0.5 s) beyond it before any motion, so a short first chunk starts the job sooner
+# (1000 -> 600 IK solves before the first setpoint with 500-setpoint chunks).
+FIRST_CHUNK = 100
+
 
 def polygon_seconds(doc) -> float:
     """The control polygon's length over the feedrate [s]."""
@@ -92,7 +97,8 @@ def start_stream_job(doc, planner_cfg, robot_cfg: RobotConfig, *, period: float 
     robot = robot or RobotModel(robot_cfg.model)
     ik = ik or PenIk(robot, robot_cfg.ik)
     rotation = pen_down_rotation(robot_cfg.placement)
-    planner = plan_lookahead(doc, planner_cfg, lookahead or LookaheadConfig(keep_records=False))
+    planner = plan_lookahead(doc, planner_cfg, lookahead or LookaheadConfig(first_chunk_samples=FIRST_CHUNK,
+                                                                            keep_records=False))
     horizon = stop_horizon(doc.limits, margin_s)
     scale = float(doc.length_scale_to_m)
     stream = JointStream(planner, ik, rotation, robot, robot_cfg.limits, period, scale, robot_cfg.placement,

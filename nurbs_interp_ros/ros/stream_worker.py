@@ -24,6 +24,7 @@ import itertools
 import multiprocessing as mp
 import pickle
 import threading
+import time
 import traceback
 from types import SimpleNamespace
 
@@ -101,13 +102,16 @@ def _run_job(conn, models, n, doc, planner_cfg, robot_cfg, period: float, credit
     from nurbs_interp_ros.robot.job import REJECTIONS
     from nurbs_interp_ros.robot.stream_job import start_stream_job
     try:
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             robot, ik = models.get(robot_cfg)
             job = start_stream_job(doc, planner_cfg, robot_cfg, period=period, robot=robot, ik=ik)
         except REJECTIONS as exc:
             conn.send((n, "rejected", _problem(exc)))
             return None
-        conn.send((n, "first", _pack(job.first), job.horizon))
+        took = {"first_chunk_s": round(time.perf_counter() - t0, 6),
+                "first_chunk_cpu_s": round(time.process_time() - c0, 6)}
+        conn.send((n, "first", _pack(job.first), job.horizon, took))
         rest = job.chunks()
         next(rest)                                   # the first chunk, sent already
         try:
@@ -266,7 +270,7 @@ class RemoteStreamJob:
             self._ended = True
             self.close()
             raise RuntimeError(f"windowed planner process: {msg[1] if len(msg) > 1 else msg[0]}")
-        self.first, self.horizon = self._chunk(msg[1]), msg[2]
+        self.first, self.horizon, self.first_timing = self._chunk(msg[1]), msg[2], msg[3]
 
     @staticmethod
     def _chunk(d: dict) -> _Chunk:
@@ -309,7 +313,8 @@ class RemoteStreamJob:
 
     def accepted_status(self) -> dict:
         return {"windowed": True, "horizon_setpoints": self.horizon.setpoints,
-                "horizon_length": self.horizon.distance * self.scale, "units": "m, s", "process": True}
+                "horizon_length": self.horizon.distance * self.scale, "units": "m, s", "process": True,
+                **self.first_timing}
 
     def done_status(self) -> dict:
         return dict(self._done_status or {"windowed": True})
@@ -318,7 +323,6 @@ class RemoteStreamJob:
         """Stop the job; once the server has confirmed it (its messages up to then are read
         here or by the feed's thread) the server is free for the next job. A server that does
         not confirm within ``timeout`` is ended. Idempotent."""
-        import time
         server = getattr(self, "_server", None)
         if server is None or getattr(self, "_closing", False):
             return
