@@ -86,6 +86,21 @@ class CurveCursor:
         self._count = FIRST_PIECE_GRID
         self._s = 0.0
         self._index = 0
+        self._anchor = None
+
+    def seek(self, u: float, s: float, length: float | None = None) -> None:
+        """Start at the grid interval holding ``u`` (a plan from a state of a running motion) with
+        global arc length ``s`` at u: the first piece's s_a is s - its own length from u_a to u;
+        ``length``: the first piece's arc length, about (from the parametric speed at u)."""
+        i = min(max(int(np.floor(u * (self.n - 1))), 0), self.n - 2)
+        while i > 0 and curvature_grid(self.n, i, i + 1)[0] > u:
+            i -= 1
+        while i < self.n - 2 and curvature_grid(self.n, i + 1, i + 2)[0] <= u:
+            i += 1
+        self._i, self._anchor = i, (float(u), float(s))
+        if length is not None:
+            per_sample = max(float(self.curve.speed(np.array([u]))[0]) / (self.n - 1), 1e-300)
+            self._count = int(np.clip(round(length / per_sample), MIN_PIECE_GRID, MAX_PIECE_GRID))
 
     @property
     def done(self) -> bool:
@@ -108,6 +123,9 @@ class CurveCursor:
         last = i1 == self.n - 1
         c = self.corners
         corner = c[(c >= u_a) & ((c < u_b) | (last & (c <= u_b)))]
+        if self._anchor is not None:
+            self._s = self._anchor[1] - float(table.s_of_u(np.array([self._anchor[0]]))[0])
+            self._anchor = None
         piece = CurvePiece(index=self._index, i0=i0, i1=i1, u_a=u_a, u_b=u_b, s_a=self._s, table=table,
                            critical_u=cu[crit], critical_speed=vr[crit], corner_u=corner)
         per_sample = max(table.total_length / (i1 - i0), 1e-300)

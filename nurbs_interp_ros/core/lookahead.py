@@ -31,13 +31,16 @@ number of samples; between the samples they differ by that stretch (< one period
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
 from .curve_pieces import CurveCursor, PieceChain
-from .lookahead_window import BlockClock, JunctionWindow, braking_distance
+from .lookahead_window import SAME_U, BlockClock, JunctionWindow, braking_distance
+from .path_state import PathState, check_feed_scale
 from .interpolation import profile_limits
 from .plan import Block, Junction, PlannerConfig, PlanningError, Samples, _mm_to_units, curve_from_document
 from .repair import REPAIR_ABS_FLOOR, REPAIR_DETECT_TOLERANCE, JunctionList, allowed_speed, repair_junctions
@@ -108,6 +111,7 @@ class LookaheadStats:
     braking_distance: float = 0.0
     first_chunk_s: float = float("nan")
     plan_time_s: float = 0.0
+    transition_attempts: int = 0
 
 
 class _Figures:
@@ -155,14 +159,29 @@ class _Sampled:
 
 class LookaheadPlanner:
     """Iterate over it for the motion's :class:`SampleChunk` s; afterwards ``junctions``, ``blocks``,
-    ``figures``, ``duration``, ``u_end``, ``end_speed`` and ``stats`` describe the motion."""
+    ``figures``, ``duration``, ``u_end``, ``end_speed``, ``end_state``, ``held`` and ``stats``
+    describe the motion.
 
-    def __init__(self, doc, config: PlannerConfig | None = None, lookahead: LookaheadConfig | None = None):
+    With ``start`` (a :class:`~.path_state.PathState` of a running motion) the motion continues from
+    it (``retime``: hold, resume or re-timing); ``feed_scale`` x the document's feedrate is the feed
+    cap (``limits.feedrate`` is that cap; every other limit is the document's); 0 is a hold.
+    """
+
+    def __init__(self, doc, config: PlannerConfig | None = None, lookahead: LookaheadConfig | None = None, *,
+                 start: PathState | None = None, feed_scale: float = 1.0):
+        self.feed_scale = check_feed_scale(feed_scale)
+        if start is not None and not isinstance(start, PathState):
+            raise ValueError(f"start: must be a PathState or None, got {type(start).__name__}")
         self.cfg = config or PlannerConfig()
         if self.cfg.method != "corrected":
             raise ValueError(f"method: the look-ahead planner implements 'corrected', got {self.cfg.method!r}")
         self.la = lookahead or LookaheadConfig()
-        self.doc, self.limits = doc, doc.limits
+        self.start, self.held, self.end_state = start, False, None
+        scaled = self.feed_scale not in (0.0, 1.0)
+        self.doc = doc
+        self.limits = dataclasses.replace(doc.limits, feedrate=self.feed_scale * doc.limits.feedrate) if scaled else doc.limits
+        if start is None and self.feed_scale == 0.0:
+            raise ValueError("feed_scale: 0 (a hold) needs a start state")
         self.curve = curve_from_document(doc)
         self.plim = profile_limits(self.limits)
         self.period = self.limits.period
@@ -170,11 +189,15 @@ class LookaheadPlanner:
         v = self.limits.feedrate
         self.stats = LookaheadStats(braking_distance=d)
         self.split_length = max(4.000001 * d, self.la.max_block_time * v)
-        threshold = self.cfg.curvature_threshold_per_mm / _mm_to_units(doc)
+        # a maximum is critical where v^R < the cap: above the feedrate, the threshold scales as v^R^-2
+        threshold = self.cfg.curvature_threshold_per_mm / _mm_to_units(doc) / max(self.feed_scale, 1.0) ** 2
         self.cursor = CurveCursor(self.curve, self.limits, threshold, self.cfg.curvature_samples,
                                   max(self.la.piece_braking_distances * d, self.la.piece_time * v))
         self.chain = PieceChain()
-        self.window = JunctionWindow(u=[0.0], s=[0.0], limit=[0.0], reason=["start"], v0=0.0,
+        u0, s0 = (0.0, 0.0) if start is None else (start.u, start.s)
+        self._u_floor = -np.inf if start is None else u0 + SAME_U
+        self._k_first = 0 if start is None else start.k + 1
+        self.window = JunctionWindow(u=[u0], s=[s0], limit=[0.0], reason=["start"], v0=0.0,
                                      clock=BlockClock(0, 0.0))
         self.junctions: list[Junction] = [Junction(u=0.0, s=0.0, speed_limit=0.0, speed=0.0, reason="start")]
         self.blocks: list[Block] = []
@@ -195,9 +218,11 @@ class LookaheadPlanner:
         chain.append(piece)
         self.stats.pieces += 1
         for u, vr in zip(piece.critical_u, piece.critical_speed):
-            w.add_critical(float(u), float(chain.s_of_u(u)[0]), float(vr))
+            if u > self._u_floor:
+                w.add_critical(float(u), float(chain.s_of_u(u)[0]), float(vr))
         for u in piece.corner_u:
-            w.add_corner(float(u), float(chain.s_of_u(u)[0]))
+            if u > self._u_floor:
+                w.add_corner(float(u), float(chain.s_of_u(u)[0]))
         if piece.last:
             w.insert(1.0, piece.s_b, 0.0, "end")
             w.end_reached = True
@@ -218,7 +243,7 @@ class LookaheadPlanner:
         if hit is None:
             prof = plan_profile(w.s[i + 1] - w.s[i], v_start, v_end, w.profile_limits(i, v_start, v_end, self.plim))
             nxt = clock.advanced(prof.duration, self.period)
-            k = np.arange(clock.first_sample, nxt.first_sample)
+            k = np.arange(max(clock.first_sample, self._k_first), nxt.first_sample)
             st = prof.evaluate(np.clip(clock.tau(k, self.period), 0.0, prof.duration))
             s = w.s[i] + st.s
             u = self.chain.u_of_s(s) if k.size else np.zeros(0)
@@ -261,7 +286,7 @@ class LookaheadPlanner:
         u, s, v, allowed, binding, kappa, chord, too_fast = smp.check
         w = self.window
         jn = JunctionList(list(w.u), list(w.limit), ["start", *w.reason[1:]], list(w.cap))
-        changed = repair_junctions(jn, self.cfg.repair_speed_factor, np.asarray(w.s), _SV(s, v), u, allowed, binding,
+        changed = repair_junctions(jn, self.cfg.repair_speed_factor, np.asarray(w.s), SimpleNamespace(s=s, v=v), u, allowed, binding,
                                    too_fast, self.period)
         if changed:
             known = dict(zip(w.u, w.s))
@@ -369,6 +394,10 @@ class LookaheadPlanner:
     def __iter__(self):
         t0 = time.perf_counter()
         size = int(self.la.chunk_samples)
+        if self.start is not None:
+            from .retime import begin
+            begin(self, self.start)
+            yield from self._ready(size, t0)
         while not self.finished:
             if not self._step():
                 if self.cursor.done:
@@ -380,8 +409,7 @@ class LookaheadPlanner:
                     self.stats.forced_decouplings += 1
                     continue
                 self._extend()
-            while self._out_n > size or (self._out_n == size and not self.finished):
-                yield self._emit(size, False, t0)
+            yield from self._ready(size, t0)
         if self._out_n:
             yield self._emit(self._out_n, True, t0)
         self.stats.plan_time_s = time.perf_counter() - t0
@@ -389,25 +417,25 @@ class LookaheadPlanner:
         self.duration, self.u_end, self.end_speed = round(k_end * self.period, 12), float(self._prev[5]), float(v_end)
         self.total_length = float(s_end)
         self.figures = self._fig.figures(self.limits)
+        self.end_state = PathState(k=k_end, u=self.u_end, s=float(s_end), v=float(v_end), a=float(self._prev[3]),
+                                   j=float(self._prev[4]))
+
+    def _ready(self, size: int, t0: float):
+        while self._out_n > size or (self._out_n == size and not self.finished):
+            yield self._emit(size, False, t0)
 
     def _emit(self, n: int, last: bool, t0: float) -> SampleChunk:
         chunk = self._chunk(n, last)
-        if chunk.k0 == 0:
+        if chunk.k0 == self._k_first:
             self.stats.first_chunk_s = time.perf_counter() - t0
         return chunk
 
 
-class _SV:
-    """The s and v arrays as the repair reads them from a schedule's samples."""
-
-    def __init__(self, s, v):
-        self.s, self.v = s, v
-
-
-def plan_lookahead(doc, config: PlannerConfig | None = None,
-                   lookahead: LookaheadConfig | None = None) -> LookaheadPlanner:
-    """The windowed planner of a validated curve document (iterate it for the sample chunks)."""
-    return LookaheadPlanner(doc, config, lookahead)
+def plan_lookahead(doc, config: PlannerConfig | None = None, lookahead: LookaheadConfig | None = None, *,
+                   start: PathState | None = None, feed_scale: float = 1.0) -> LookaheadPlanner:
+    """The windowed planner of a validated curve document (iterate it for the sample chunks); from
+    ``start`` (a state of a running motion) with the feed cap ``feed_scale`` x the feedrate if given."""
+    return LookaheadPlanner(doc, config, lookahead, start=start, feed_scale=feed_scale)
 
 
 def collect(chunks) -> Samples:
