@@ -17,6 +17,10 @@
       lead: 0.005                  # first setpoint stamp = stream start + lead [s]
       spin: 0.0002                 # busy-wait this long before each deadline [s]
       windowed_above_s: 0.0        # curves longer than this at the feedrate (control polygon) are planned as they stream (0: every curve; a first setpoint within 0.5 s whatever the length); shorter ones are planned whole first (e.g. 1e9: always whole) [s]
+    override:
+      max: 1.5                     # feed_override above this is refused (a fraction of the document's feedrate; 0 = hold)
+      initial: 1.0                 # feed override at start-up (a fraction of the document's feedrate)
+      reaction_setpoints: 20       # a feed_override / feed_hold re-times the path after the setpoint this many periods ahead of the stream
     realtime_priority: 0           # >0: SCHED_FIFO priority of the node's threads (planning worker excepted) if permitted
     state_timeout: 10.0            # wait this long for joint_states and a joint_setpoints subscriber [s]
     feedback_settle: 0.3           # tool_pose collected after the last setpoint stamp [s]

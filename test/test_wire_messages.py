@@ -81,6 +81,8 @@ def _samples():
         ("builtin_interfaces/msg/Time", M["builtin_interfaces/msg/Time"](sec=-5, nanosec=999)),
         ("std_msgs/msg/Header", _header(frame="odd length")),
         ("std_msgs/msg/String", M["std_msgs/msg/String"](data="hello wörld")),
+        ("std_msgs/msg/Float64", M["std_msgs/msg/Float64"](data=-0.375)),
+        ("std_msgs/msg/Bool", M["std_msgs/msg/Bool"](data=True)),
         ("std_msgs/msg/MultiArrayDimension", dim[0]),
         ("std_msgs/msg/MultiArrayLayout", fma.layout),
         ("std_msgs/msg/Float64MultiArray", fma),
@@ -175,6 +177,7 @@ def _plain(v):
 
 def test_every_required_type_is_covered():
     required = {"builtin_interfaces/msg/Time", "std_msgs/msg/Header", "std_msgs/msg/String",
+                "std_msgs/msg/Float64", "std_msgs/msg/Bool",
                 "std_msgs/msg/Float64MultiArray", "std_msgs/msg/MultiArrayLayout",
                 "std_msgs/msg/MultiArrayDimension", "sensor_msgs/msg/JointState",
                 "geometry_msgs/msg/Point", "geometry_msgs/msg/Quaternion",

@@ -67,6 +67,8 @@ class JointChunk:
     iterations: np.ndarray
     manipulability: np.ndarray
     last: bool
+    gen: int = 0             # the plan's generation: one more per re-timing (robot.stream_job)
+    held: bool = False       # the last chunk of a feed hold's stop (at rest on the path)
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -89,7 +91,8 @@ class JointStream:
 
     def __init__(self, chunks, ik: PenIk, rotation: np.ndarray, robot: RobotModel, limits: LimitsConfig,
                  period: float, scale_to_m: float, placement: PlacementConfig, horizon: int,
-                 q_start: np.ndarray | None = None, horizon_distance: float = 0.0):
+                 q_start: np.ndarray | None = None, horizon_distance: float = 0.0,
+                 start_index: int = 0, before: tuple | None = None, figures_from: "JointStream | None" = None):
         if int(horizon) < 1:
             raise ValueError(f"horizon: must be >= 1 setpoint, got {horizon!r}")
         self.source, self.ik, self.rotation, self.robot = chunks, ik, np.asarray(rotation, float), robot
@@ -101,9 +104,18 @@ class JointStream:
         self.amax = np.asarray(limits.acceleration, float)
         self._q_before = None         # the last checked setpoint (for the next differences)
         self._q_before2 = None
+        self.start_index = int(start_index)
+        if before is not None:        # a continuation (re-timing): the two setpoints before it
+            self._q_before2, self._q_before = (np.array(q, float) for q in before)
+            self.q_prev = self._q_before.copy()
         self._max_v = np.zeros(6)
         self._max_a = np.zeros(6)
         self._min_man, self._max_pe, self._max_re, self._its, self._n = np.inf, 0.0, 0.0, 0.0, 0
+        if figures_from is not None:  # the figures over the job go on across a re-timing
+            f = figures_from
+            self._max_v, self._max_a = f._max_v.copy(), f._max_a.copy()
+            self._min_man, self._max_pe, self._max_re, self._its, self._n = (
+                f._min_man, f._max_pe, f._max_re, f._its, f._n)
         # the least checked beyond a chunk's last setpoint when it was handed on (setpoints, length)
         self.min_ahead, self.min_ahead_distance = np.iinfo(np.int64).max, np.inf
         self.checks: dict | None = None
@@ -217,6 +229,7 @@ class JointStream:
 
     def __iter__(self):
         pending = _Pending()
+        pending.solved = pending.checked = self.start_index
         for sc in self.source:
             jc = self._solve(sc, pending.solved, pending)
             pending.chunks.append(jc)

@@ -15,7 +15,8 @@ non-rational curve); shorter ones are planned whole, as before.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import threading
+from dataclasses import dataclass, field, replace
 from typing import Any, Iterator
 
 import numpy as np
@@ -33,6 +34,12 @@ __all__ = ["StreamJob", "start_stream_job", "wants_windowed", "polygon_seconds"]
 # horizon (~0.5 s) beyond it before any motion, so a short first chunk starts the job sooner
 # (1000 -> 600 IK solves before the first setpoint with 500-setpoint chunks).
 FIRST_CHUNK = 100
+# Setpoints per chunk after the first: the planning process reads the node's messages (a feed
+# override, a hold) between chunks, so a chunk's IK time (~60 us per setpoint) bounds the reaction.
+CHUNK = 100
+# Setpoints of the first chunk after a re-timing (feed override, hold, resume): handed on once it
+# and a path stop's horizon beyond it are solved and checked.
+RETIME_FIRST_CHUNK = 20
 
 
 def polygon_seconds(doc) -> float:
@@ -50,7 +57,13 @@ def wants_windowed(doc, min_seconds: float) -> bool:
 class StreamJob:
     """A job being planned as it streams. ``first``: its first joint chunk (checked a horizon
     ahead); :meth:`chunks` yields it and then the rest; ``planner`` describes the motion once
-    the last chunk is out (duration, figures, stats)."""
+    the last chunk is out (duration, figures, stats).
+
+    Feed override and hold (:meth:`retime`): the rest of the motion is planned again from a
+    setpoint already handed on (its sample, and its joints and the one before for the checks'
+    differences), with a new feed scale; 0 is a hold (a stop on the path, then the job waits at
+    rest: :meth:`chunks` blocks until the next re-timing resumes it, or :meth:`close`). Each
+    re-timing starts a new generation (``gen``), carried by every chunk after it."""
 
     doc: Any
     planner: Any                     # core.lookahead.LookaheadPlanner
@@ -61,6 +74,15 @@ class StreamJob:
     scale: float                     # document length unit -> m
     period: float
     _rest: Iterator[JointChunk] = field(default=None, repr=False)
+    planner_cfg: Any = None
+    feed_scale: float = 1.0
+    gen: int = 0
+    held: bool = False
+    retimings: int = 0
+    cap: float = float("inf")        # feed scale cap found by the joint checks (ros.stream_worker)
+    _history: list = field(default_factory=list, repr=False)   # the latest chunks handed on
+    _cv: Any = field(default_factory=threading.Condition, repr=False)
+    _closed: bool = False
 
     @property
     def curve(self):
@@ -80,16 +102,114 @@ class StreamJob:
         """The 'done' status fields the windowed plan knows once its last chunk is out."""
         pl = self.planner
         return {"windowed": True, "duration": pl.duration, "length": pl.total_length * self.scale,
-                "limits_held": not pl.figures.violations}
+                "limits_held": not pl.figures.violations, "replanned": self.retimings}
+
+    # -- chunks ------------------------------------------------------------------------------------
+    def next_chunk(self) -> JointChunk | None:
+        """The next chunk of the current plan (tagged with its generation), None once it has
+        ended (at the curve's end, or at rest for a hold: then ``held``)."""
+        with self._cv:
+            rest, gen = self._rest, self.gen
+        if rest is None:
+            return None
+        chunk = next(rest, None)
+        with self._cv:
+            stale = gen != self.gen                   # re-timed while it was planned
+            if stale and chunk is not None:
+                return replace(chunk, gen=gen)        # the consumer drops it (not its generation)
+        if stale:
+            return self.next_chunk()
+        with self._cv:
+            if chunk is None:
+                self._rest = None
+                self.held = bool(getattr(self.planner, "held", False))
+                return None
+            if chunk.last and getattr(self.planner, "held", False):
+                chunk = replace(chunk, gen=gen, held=True)
+            elif gen:
+                chunk = replace(chunk, gen=gen)
+            self._remember(chunk)
+            return chunk
 
     def chunks(self) -> Iterator[JointChunk]:
+        """The first chunk, then the rest; while held, waits for :meth:`retime` (or close)."""
+        self._remember(self.first)
         yield self.first
-        yield from self._rest
+        while True:
+            chunk = self.next_chunk()
+            if chunk is not None:
+                yield chunk
+                continue
+            with self._cv:
+                while self._rest is None and self.held and not self._closed:
+                    self._cv.wait(0.5)
+                if self._rest is None:
+                    return
+
+    def close(self) -> None:
+        with self._cv:
+            self._closed = True
+            self._cv.notify_all()
+
+    def _remember(self, chunk: JointChunk, keep: int = 8000) -> None:
+        h = self._history
+        h.append(chunk)
+        while len(h) > 2 and h[-1].k0 - h[1].k0 > keep:
+            h.pop(0)
+
+    def last_handed_on(self) -> int:
+        """Index of the last setpoint handed on (a re-timing after it changes nothing sent)."""
+        last = self._history[-1]
+        return last.k0 + len(last) - 1
+
+    def _sample(self, i: int):
+        """(samples row (u, s, v, a, j), q) of setpoint i, from the chunks handed on."""
+        for c in reversed(self._history):
+            if c.k0 <= i < c.k0 + len(c):
+                m = i - c.k0
+                sm = c.samples
+                return (float(sm.u[m]), float(sm.s[m]), float(sm.v[m]), float(sm.a[m]), float(sm.j[m])), c.q[m]
+        raise ValueError(f"setpoint {i}: not among the setpoints handed on "
+                         f"({self._history[0].k0}..{self._history[-1].k0 + len(self._history[-1]) - 1})")
+
+    def retime(self, i: int, feed_scale: float, gen: int | None = None, ik: PenIk | None = None) -> dict:
+        """Plan the motion again after setpoint ``i`` (handed on already; for a held job any
+        index from the hold's end on: it waits there) with cap feed_scale x the feedrate.
+        Chunks from i + 1 carry generation ``gen`` (default: one more). Returns the state."""
+        from ..core.path_state import PathState, check_feed_scale
+        scale = check_feed_scale(feed_scale)
+        with self._cv:
+            last = self._history[-1]
+            end = last.k0 + len(last) - 1
+            if i > end and not (self.held and self._rest is None):
+                raise ValueError(f"setpoint {i}: beyond the last one handed on ({end})")
+            if i >= end:                              # at rest at the hold's end
+                (u, s, _, _, _), q = self._sample(end)
+                state, before = PathState(k=i, u=u, s=s, v=0.0, a=0.0, j=0.0), (q, q)
+            else:
+                (u, s, v, a, j), q = self._sample(i)
+                state = PathState(k=i, u=u, s=s, v=max(v, 0.0), a=a, j=j)
+                before = (self._sample(i - 1)[1] if i > self._history[0].k0 else q, q)
+            planner = plan_lookahead(self.doc, self.planner_cfg, LookaheadConfig(
+                chunk_samples=CHUNK, first_chunk_samples=RETIME_FIRST_CHUNK, keep_records=False),
+                start=state, feed_scale=scale)
+            old = self.stream
+            stream = JointStream(planner, ik or old.ik, old.rotation, old.robot, old.limits, old.period, old.scale,
+                                 old.placement, old.horizon, horizon_distance=old.horizon_distance,
+                                 start_index=i + 1, before=before, figures_from=old)
+            self.planner, self.stream, self._rest = planner, stream, iter(stream)
+            self.gen = self.gen + 1 if gen is None else int(gen)
+            self.feed_scale, self.held, self.retimings = scale, False, self.retimings + 1
+            while self._history and self._history[-1].k0 > i:
+                self._history.pop()
+            self._cv.notify_all()
+            return {"u": u, "s": s, "index": i, "feed_scale": scale, "gen": self.gen}
 
 
 def start_stream_job(doc, planner_cfg, robot_cfg: RobotConfig, *, period: float | None = None,
                      robot: RobotModel | None = None, ik: PenIk | None = None,
-                     lookahead: LookaheadConfig | None = None, margin_s: float = 0.25) -> StreamJob:
+                     lookahead: LookaheadConfig | None = None, margin_s: float = 0.25,
+                     feed_scale: float = 1.0) -> StreamJob:
     """Period check -> windowed plan -> IK + checks up to the first chunk and a path stop's
     horizon beyond it (raises one of robot.job.REJECTIONS before any motion)."""
     period = robot_cfg.sim.timestep if period is None else float(period)
@@ -97,12 +217,14 @@ def start_stream_job(doc, planner_cfg, robot_cfg: RobotConfig, *, period: float 
     robot = robot or RobotModel(robot_cfg.model)
     ik = ik or PenIk(robot, robot_cfg.ik)
     rotation = pen_down_rotation(robot_cfg.placement)
-    planner = plan_lookahead(doc, planner_cfg, lookahead or LookaheadConfig(first_chunk_samples=FIRST_CHUNK,
-                                                                            keep_records=False))
+    planner = plan_lookahead(doc, planner_cfg, lookahead or LookaheadConfig(
+        chunk_samples=CHUNK, first_chunk_samples=FIRST_CHUNK, keep_records=False),
+                             **({} if feed_scale == 1.0 else {"feed_scale": feed_scale}))
     horizon = stop_horizon(doc.limits, margin_s)
     scale = float(doc.length_scale_to_m)
     stream = JointStream(planner, ik, rotation, robot, robot_cfg.limits, period, scale, robot_cfg.placement,
                          horizon.setpoints, horizon_distance=horizon.distance)
     rest = iter(stream)
     first = next(rest)
-    return StreamJob(doc, planner, stream, first, horizon, rotation, scale, period, rest)
+    return StreamJob(doc, planner, stream, first, horizon, rotation, scale, period, rest,
+                     planner_cfg=planner_cfg, feed_scale=float(feed_scale))

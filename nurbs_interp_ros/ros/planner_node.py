@@ -48,10 +48,12 @@ import numpy as np
 from ..config import node_defaults
 from .feedback import Feedback
 from .jobreport import StreamRecord, end_of_job
+from .feed_control import FeedControl
 from .jobs import SHUTDOWN, Cancel, JobQueue
 from .latency import StartLatency
 from .realtime import PERIOD, PERIOD_NS, set_normal_scheduling, set_realtime, sleep_until, stamp_msg
-from .setpoints import approach, approach_setpoints, curve_setpoints, make_stop, quat_xyzw
+from .setpoints import approach, approach_setpoints, curve_setpoints, make_stop
+from .stream_msgs import stream_messages
 from .shutdown import parameter_descriptor, run_node
 from .stream_feed import ChunkFeed
 from .planning import Job, plan_stream_job  # noqa: F401 - Job: the streamer's job type
@@ -61,7 +63,6 @@ from .watch import RobotWatch, drive_refusal
 
 ros = rclpy_api()
 DEFAULTS: dict[str, Any] = node_defaults("planner_node")   # config/planner.yaml (+ method)
-FEED_LABEL = "u,s,v,a,j"
 
 
 class PlannerNode(ros.rclpy.node.Node):
@@ -110,6 +111,10 @@ class PlannerNode(ros.rclpy.node.Node):
         node.create_timer(float(p["diagnostics_period"]), self.publish_diagnostics)
         node.create_subscription(msg.std_msgs.msg.String, "nurbs_curve", self._on_curve, qos(depth=20))
         node.create_subscription(msg.std_msgs.msg.String, "cancel", self._on_cancel, qos(depth=20))
+        self.feed_ctl = FeedControl(self.status, self._running_feed, float(p["override.max"]),
+                                    float(p["override.initial"]), int(p["override.reaction_setpoints"]), self.log)
+        node.create_subscription(msg.std_msgs.msg.Float64, "feed_override", self.feed_ctl.on_override, qos(depth=20))
+        node.create_subscription(msg.std_msgs.msg.Bool, "feed_hold", self.feed_ctl.on_hold, qos(depth=20))
         # raw (CDR bytes): decoded only when needed, to keep the GIL free for the streamer
         # best effort: matches a reliable publisher (our sim) and a sensor-data one (a real
         # driver's qos_profile_sensor_data), which a reliable reader would not
@@ -129,6 +134,7 @@ class PlannerNode(ros.rclpy.node.Node):
         self._shut_down = False
         self._stopped_in_time = True
         self._feed = None                  # the running windowed job's ChunkFeed
+        self._job_id, self._k_next = None, 0   # the running job and the stream index about to go out
         self._latency = StartLatency()     # where the time to the first setpoint goes
         self._threads = [threading.Thread(target=self._plan_loop, name="planner", daemon=True),
                          threading.Thread(target=self._stream_loop, name="streamer", daemon=True)]
@@ -269,7 +275,11 @@ class PlannerNode(ros.rclpy.node.Node):
 
     def plan_job(self, job_id: str, doc) -> Job:
         return plan_stream_job(job_id, doc, self.planner_cfg, self.robot_cfg, self.robot, self.ik,
-                               float(self.params["stream.windowed_above_s"]))
+                               float(self.params["stream.windowed_above_s"]), self.feed_ctl.override)
+
+    def _running_feed(self):
+        """(job id, its ChunkFeed or None, the stream index about to be published) for FeedControl."""
+        return self._job_id, self._feed, self._k_next
 
     # ------------------------------------------------------------------ streaming
     def _stream_loop(self) -> None:
@@ -320,7 +330,9 @@ class PlannerNode(ros.rclpy.node.Node):
         motion = approach(q_now, q_first, self.app_v, self.app_a, self.app_j)
         n_app = len(motion)
         seq_app = approach_setpoints(motion, self.robot)
-        seq_curve = self._feed = ChunkFeed(sj, start=n_app) if sj else curve_setpoints(jj, start=n_app)
+        seq_curve = ChunkFeed(sj, start=n_app) if sj else curve_setpoints(jj, start=n_app)
+        self.feed_ctl.job_started(job.id, sj, seq_curve if sj else None)
+        self._job_id, self._feed, self._k_next = job.id, (seq_curve if sj else None), 0
         from nurbs_interp_ros.robot.curve import to_base
         curve = sj.curve if sj is not None else jj.plan.curve      # the job's own NurbsCurve
         c1 = to_base(curve(np.array([1.0])), float(doc.length_scale_to_m), self.robot_cfg.placement)[0]
@@ -331,16 +343,7 @@ class PlannerNode(ros.rclpy.node.Node):
                     approach_duration=n_app * PERIOD, curve_setpoints=None if sj else int(len(jj.q)),
                     start_q=q_now.tolist(), windowed=sj is not None)
 
-        js, tool, feed = (ros.sensor_msgs.msg.JointState(), ros.geometry_msgs.msg.PoseStamped(),
-                          ros.std_msgs.msg.Float64MultiArray())
-        js.name = list(self.names)
-        tool.header.frame_id = p["frame_id"]
-        quat = quat_xyzw(self.rotation)
-        (tool.pose.orientation.x, tool.pose.orientation.y, tool.pose.orientation.z,
-         tool.pose.orientation.w) = quat
-        dim = ros.std_msgs.msg.MultiArrayDimension()
-        dim.label, dim.size, dim.stride = FEED_LABEL, 5, 5
-        feed.layout.dim = [dim]
+        js, tool, feed = stream_messages(ros, self.names, p["frame_id"], self.rotation)
 
         gc.disable()                  # no collector pauses while streaming (enabled after)
         spin_ns = int(float(p["stream.spin"]) * 1e9)
@@ -378,6 +381,7 @@ class PlannerNode(ros.rclpy.node.Node):
                     if k >= len(seq):
                         break
             qk, qdk, pen, fk = seq.get(k)
+            self._k_next = k + 1
             sleep_until(t0 + k * PERIOD_NS, spin_ns)
             st = stamp_msg(ros, w0 + k * PERIOD_NS)
             js.header.stamp = st
@@ -392,12 +396,15 @@ class PlannerNode(ros.rclpy.node.Node):
                 feed.data = fk.tolist()
                 self.pub_feed.publish(feed)
                 n_feed += 1
+                if seq is seq_curve and sj is not None:
+                    self.feed_ctl.streamed(job.id, seq_curve, k - n_app, fk)
             last = (k, qk, qdk, fk)
             k += 1
         rec = StreamRecord(sent_at, t0, w0, n_app, k, n_feed, last, cancelled)
+        self._job_id = None
         state, fields = end_of_job(self, job, rec, c1, failure, detected_ns, drive0,
                                    stop is None, ahead)
-        self.status(job.id, state, **fields)
+        self.status(job.id, state, **fields, **({"retimings": r} if (r := self.feed_ctl.job_ended()) else {}))
 
     def _make_stop(self, job, in_approach: bool, seq_curve, k: int, last, approach_qdd):
         """The stop sequence from setpoint k - 1 (the last one published), or None if a stop

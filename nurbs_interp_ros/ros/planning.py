@@ -36,11 +36,13 @@ class Job:
                     duration=jj.plan.duration, setpoints=int(len(jj.q)), units="m, s")
 
 
-def plan_stream_job(job_id: str, doc, planner_cfg, robot_cfg, robot, ik, windowed_above_s: float = 0.0) -> Job:
-    """What the planning worker does with a queued document (see the module docstring)."""
+def plan_stream_job(job_id: str, doc, planner_cfg, robot_cfg, robot, ik, windowed_above_s: float = 0.0,
+                    feed_scale: float = 1.0) -> Job:
+    """What the planning worker does with a queued document (see the module docstring);
+    ``feed_scale``: the feed override a windowed job starts with (whole: always 1)."""
     from nurbs_interp_ros.robot.stream_job import wants_windowed
     if wants_windowed(doc, windowed_above_s):        # planned as it streams, in a process
-        return Job(job_id, None, None, RemoteStreamJob(doc, planner_cfg, robot_cfg, PERIOD))
+        return Job(job_id, None, None, RemoteStreamJob(doc, planner_cfg, robot_cfg, PERIOD, feed_scale=feed_scale))
     from nurbs_interp_ros.core.arclength import ArcLengthTable
     from nurbs_interp_ros.robot.job import plan_joint_job
     jj = plan_joint_job(doc, planner_cfg, robot_cfg, period=PERIOD, robot=robot, ik=ik)

@@ -55,9 +55,14 @@ class ChunkFeed:
         self._cv = threading.Condition()
         self._rows: collections.deque = collections.deque()     # (k0, q, qd, pen, feed)
         self._ready = 0           # curve setpoints with their row ready
-        self._read = 0            # the next curve setpoint the streamer asks for
-        self._last = None         # the latest chunk, waiting for its successor's first q
-        self._q_before = None     # the setpoint before it
+        self._read = -1           # the latest curve setpoint the streamer asked for
+        self._tail = None         # the latest chunk's last row, waiting for its successor's first q
+        self._q_before = None     # the last setpoint of the latest chunk
+        self._gen = 0             # the plan's generation (one more per re-timing)
+        self.held = False         # the plan ended at rest on the path (a feed hold): rows repeat
+        self.held_row = None      # (q, pen, feed row) of the held setpoint
+        self.held_index = None    # its curve setpoint index (where the stop came to rest)
+        self.announced = False    # the streamer reported the hold ('held')
         self.done = False
         self.problem = None
         self.error = None
@@ -66,30 +71,39 @@ class ChunkFeed:
         self._thread.start()
 
     # -- producer --------------------------------------------------------------------------------------
-    def _rows_of(self, chunk, q_next):
-        """Rows of ``chunk`` once the setpoint after it (``q_next``, None at the end) is known."""
+    def _rows_of(self, chunk):
+        """Rows of ``chunk`` but its last (which waits for its successor's first q), and that
+        last row's pending data. qd by central differences; 0 at the curve's start."""
         q = chunk.q
-        before = q[:1] if self._q_before is None else self._q_before[None, :]
-        after = q[-1:] if q_next is None else q_next[None, :]
-        qp = np.vstack([before, q, after])
-        qd = (qp[2:] - qp[:-2]) / (2.0 * self.job.period)
-        if self._q_before is None:
-            qd[0] = 0.0
-        if q_next is None:
-            qd[-1] = 0.0
+        n = len(q)
         sm, sc = chunk.samples, self.job.scale
         feed = np.column_stack([sm.u, sm.s * sc, sm.v * sc, sm.a * sc, sm.j * sc])
+        before = q[:1] if self._q_before is None else self._q_before[None, :]
+        qp = np.vstack([before, q])                       # setpoint i of the chunk is qp[i + 1]
+        qd = (qp[2:] - qp[:-2]) / (2.0 * self.job.period)   # rows 0 .. n-2
+        if self._q_before is None and n > 1:
+            qd[0] = 0.0
+        tail = (chunk.k0 + n - 1, q[-1], qp[-2], chunk.targets[-1], feed[-1], self._q_before is None and n == 1)
         self._q_before = q[-1].copy()
-        return chunk.k0, q, qd, chunk.targets, feed
+        return (chunk.k0, q[:-1], qd, chunk.targets[:-1], feed[:-1]), tail
 
-    def _push(self, rows) -> bool:
+    def _tail_row(self, tail, q_next):
+        """The held-back last row of a chunk once the next setpoint (None: at rest after it) is known."""
+        k, q, q_prev, pen, feed, first = tail
+        qd = np.zeros_like(q) if (q_next is None or first) else (q_next - q_prev) / (2.0 * self.job.period)
+        return k, q[None, :], qd[None, :], pen[None, :], feed[None, :]
+
+    def _push(self, rows, gen: int) -> bool:
         with self._cv:
-            while self._ready - self._read > self.max_ahead and not self._closed:
+            while self._ready - self._read > self.max_ahead and not self._closed and gen == self._gen:
                 self._cv.wait(self.wait_s)
             if self._closed:
                 return False
-            self._rows.append(rows)
-            self._ready += len(rows[1])
+            if gen != self._gen:                 # re-timed meanwhile: these rows are stale
+                return True
+            if len(rows[1]):
+                self._rows.append(rows)
+                self._ready += len(rows[1])
             self._cv.notify_all()
             return True
 
@@ -100,13 +114,26 @@ class ChunkFeed:
         set_normal_scheduling()            # planning ahead is not the streamer's real-time work
         try:
             for chunk in self.job.chunks():
-                if self._last is not None and not self._push(self._rows_of(self._last, chunk.q[0])):
+                gen = getattr(chunk, "gen", 0)
+                with self._cv:
+                    if gen != self._gen:
+                        continue                 # a chunk planned before the latest re-timing
+                    tail = self._tail
+                if tail is not None and not self._push(self._tail_row(tail, chunk.q[0]), gen):
                     return
-                self._last = chunk
-            if self._last is not None:
-                self._push(self._rows_of(self._last, None))
+                rows, self._tail = self._rows_of(chunk)
+                if not self._push(rows, gen):
+                    return
+                if chunk.last:
+                    if not self._push(self._tail_row(self._tail, None), gen):
+                        return
+                    with self._cv:
+                        if gen == self._gen:
+                            self._tail = None
+                            self._end_of_gen(chunk)
+                            self._cv.notify_all()
             with self._cv:
-                self.done = True
+                self.done = not self.held
                 self._cv.notify_all()
         except REJECTIONS as exc:
             with self._cv:
@@ -117,10 +144,19 @@ class ChunkFeed:
                 self.error = exc
                 self._cv.notify_all()
 
+    def _end_of_gen(self, chunk) -> None:
+        """The last chunk of the plan so far: the curve's end, or the end of a hold's stop."""
+        if getattr(chunk, "held", False):
+            self.held, self.held_index, self.announced = True, self._ready - 1, False
+            self.held_row = self._rows[-1][1][-1], self._rows[-1][3][-1], self._rows[-1][4][-1]
+
     # -- streamer --------------------------------------------------------------------------------------
     def __len__(self) -> int:
-        """The stream index after the last setpoint known so far (+1 while more may come)."""
+        """The stream index after the last setpoint known so far (+1 while more may come; while
+        held, always beyond the next one asked for: the held setpoint repeats)."""
         with self._cv:
+            if self.held and not self.trouble:
+                return self.start + max(self._ready, self._read + 1) + 1
             more = not (self.done or self.problem is not None or self.error is not None)
             return self.start + self._ready + (1 if more else 0)
 
@@ -137,8 +173,12 @@ class ChunkFeed:
         """Setpoint k (waits while the producer is behind; IndexError if it never comes)."""
         i = k - self.start
         with self._cv:
-            while i >= self._ready and not (self.done or self.problem or self.error or self._closed):
+            while i >= self._ready and not (self.done or self.held or self.problem or self.error or self._closed):
                 self._cv.wait(self.wait_s)
+            if i >= self._ready and self.held and not self.trouble:
+                self._read = max(self._read, i)       # at rest on the path: the held setpoint
+                q, pen, feed = self.held_row
+                return q, np.zeros_like(q), pen, feed
             while self._rows and self._rows[0][0] + len(self._rows[0][1]) <= i:
                 self._rows.popleft()            # behind the stream: dropped
             self._read = max(self._read, i)
@@ -148,6 +188,42 @@ class ChunkFeed:
                     j = i - k0
                     return q[j], qd[j], pen[j], feed[j]
         raise IndexError(f"curve setpoint {i} is not available ({self.problem or self.error or 'ended'})")
+
+    def retime(self, k: int, feed_scale: float):
+        """Plan the rest again after stream index ``k`` (a setpoint not streamed yet, or for a
+        held job any index: it waits there) with the new feed scale; rows after k are dropped
+        and the re-timed ones follow (the streamer waits for them at k + 1). Returns the curve
+        setpoint index re-timed after, or None if k is not in the rows known (nothing sent)."""
+        i = k - self.start
+        with self._cv:
+            if self.trouble or self.done or self._closed or i <= self._read and not self.held:
+                return None
+            if self.held:
+                if i < self._ready or i <= self._read:
+                    return None
+                q, pen, feed = self.held_row
+                first = max(self._ready, self._read + 1)
+                n = i - first + 1                     # the held setpoint up to k, then the new plan
+                self._rows.append((first, np.repeat(q[None, :], n, 0), np.zeros((n, q.size)),
+                                   np.repeat(pen[None, :], n, 0), np.repeat(feed[None, :], n, 0)))
+                self.held, self.held_row, self.held_index = False, None, None
+            elif i >= self._ready:
+                return None
+            else:                                      # drop the rows after i
+                while self._rows and self._rows[-1][0] > i:
+                    self._rows.pop()
+                if self._rows:
+                    k0, q, qd, pen, feed = self._rows[-1]
+                    m = i - k0 + 1
+                    self._rows[-1] = (k0, q[:m], qd[:m], pen[:m], feed[:m])
+            self._ready = i + 1
+            self._q_before = self._rows[-1][1][-1].copy()
+            self._tail = None
+            self._gen += 1
+            gen = self._gen
+            self._cv.notify_all()
+        self.job.retime(i, feed_scale, gen)
+        return i
 
     def last_available_u(self) -> float:
         """u of the last setpoint handed over by the check (the checked path reaches beyond it)."""

@@ -47,7 +47,7 @@ def _context():
 def _pack(chunk) -> dict:
     sm = chunk.samples
     return {"k0": chunk.k0, "t": chunk.t, "q": chunk.q, "targets": chunk.targets, "last": chunk.last,
-            "u": sm.u, "s": sm.s, "v": sm.v, "a": sm.a, "j": sm.j}
+            "u": sm.u, "s": sm.s, "v": sm.v, "a": sm.a, "j": sm.j, "gen": chunk.gen, "held": chunk.held}
 
 
 def _problem(exc: BaseException):
@@ -97,38 +97,25 @@ def _serve(conn, robot_cfg) -> None:
         return                                       # the node went away
 
 
-def _run_job(conn, models, n, doc, planner_cfg, robot_cfg, period: float, credit: int):
+def _run_job(conn, models, n, doc, planner_cfg, robot_cfg, period: float, credit: int, feed_scale: float = 1.0):
     """Plan job ``n`` and send its chunks; returns a next job's message that arrived meanwhile."""
     from nurbs_interp_ros.robot.job import REJECTIONS
     from nurbs_interp_ros.robot.stream_job import start_stream_job
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
-        t0, c0 = time.perf_counter(), time.process_time()
         try:
             robot, ik = models.get(robot_cfg)
-            job = start_stream_job(doc, planner_cfg, robot_cfg, period=period, robot=robot, ik=ik)
+            job = start_stream_job(doc, planner_cfg, robot_cfg, period=period, robot=robot, ik=ik,
+                                   feed_scale=feed_scale)
         except REJECTIONS as exc:
             conn.send((n, "rejected", _problem(exc)))
             return None
         took = {"first_chunk_s": round(time.perf_counter() - t0, 6),
                 "first_chunk_cpu_s": round(time.process_time() - c0, 6)}
         conn.send((n, "first", _pack(job.first), job.horizon, took))
-        rest = job.chunks()
-        next(rest)                                   # the first chunk, sent already
+        job._remember(job.first)
         try:
-            for chunk in rest:
-                while credit <= 0 or conn.poll():
-                    msg = conn.recv()
-                    if msg[0] == "job":
-                        return msg                   # the node moved on without a stop
-                    if msg[1] != n:
-                        continue                     # for a job that has ended
-                    if msg[0] == "stop":
-                        conn.send((n, "stopped"))
-                        return None
-                    credit += msg[2]
-                conn.send((n, "chunk", _pack(chunk)))
-                credit -= 1
-            conn.send((n, "done", job.done_status()))
+            return _serve_chunks(conn, n, job, credit, ik)
         except REJECTIONS as exc:
             conn.send((n, "problem", _problem(exc)))
     except (EOFError, BrokenPipeError, KeyboardInterrupt):
@@ -136,6 +123,71 @@ def _run_job(conn, models, n, doc, planner_cfg, robot_cfg, period: float, credit
     except Exception:  # noqa: BLE001 - a bug: its traceback goes to the node; the server goes on
         conn.send((n, "error", traceback.format_exc()))
     return None
+
+
+def _serve_chunks(conn, n, job, credit: int, ik):
+    """Send the job's chunks as the node takes them; re-time it when asked (feed override, hold,
+    resume: ("retime", n, index, feed_scale, gen)); while held, wait for the resume."""
+    chunk = None
+    while True:
+        if chunk is None:
+            chunk = _next_capped(conn, n, job, ik)
+            if chunk is None and not job.held:
+                conn.send((n, "done", job.done_status()))
+                return None
+            if chunk is not None and chunk.gen != job.gen:
+                chunk = None                         # planned before the latest re-timing
+                continue
+        if chunk is None or credit <= 0 or conn.poll():
+            msg = conn.recv()                        # blocks while held or out of credit
+            if msg[0] == "job":
+                return msg                           # the node moved on without a stop
+            if msg[1] != n:
+                continue                             # for a job that has ended
+            if msg[0] == "stop":
+                conn.send((n, "stopped"))
+                return None
+            if msg[0] == "credit":
+                credit += msg[2]
+            elif msg[0] == "retime":
+                _, _, i, scale, gen = msg
+                t0 = time.perf_counter()
+                try:
+                    info = job.retime(i, min(float(scale), job.cap), gen, ik)
+                except ValueError as exc:
+                    conn.send((n, "retime_refused", {"gen": gen, "index": i, "reason": str(exc)}))
+                    continue
+                chunk = None
+                info.update(requested=float(scale), plan_s=round(time.perf_counter() - t0, 6))
+                conn.send((n, "retimed", info))
+            continue
+        conn.send((n, "chunk", _pack(chunk)))
+        credit -= 1
+        chunk = None
+
+
+def _next_capped(conn, n, job, ik):
+    """The job's next chunk; a joint velocity or acceleration problem found ahead while the
+    feed scale is above 1 lowers the scale (re-timed from the last setpoint handed on, the same
+    generation: the node sees a continuation) instead of failing the job, down to 1."""
+    from nurbs_interp_ros.robot.ik import PlanRejected
+    while True:
+        try:
+            return job.next_chunk()
+        except PlanRejected as exc:
+            joint_rate = "velocity" in exc.reason or "acceleration" in exc.reason
+            if not joint_rate or job.feed_scale <= 1.0:
+                raise
+            scale = max(1.0, job.feed_scale * CAP_STEP)
+            i = job.last_handed_on()
+            job.cap = scale
+            info = job.retime(i, scale, job.gen, ik)
+            info.update(reason=f"{exc.reason} ({exc.joint}, {exc.value:.4g} > {exc.limit:.4g}) at setpoint {exc.index}")
+            conn.send((n, "capped", info))
+
+
+# The feed scale is lowered by this factor per joint velocity / acceleration problem found ahead.
+CAP_STEP = 0.9
 
 
 class PlanningServer:
@@ -244,17 +296,21 @@ class RemoteStreamJob:
     """See the module docstring. Raises one of robot.job.REJECTIONS (or RuntimeError for a bug in
     the server) from the constructor when the start-up check refuses the job."""
 
-    def __init__(self, doc, planner_cfg, robot_cfg, period: float, credit: int = 3):
+    def __init__(self, doc, planner_cfg, robot_cfg, period: float, credit: int = 3, feed_scale: float = 1.0,
+                 listener=None):
         from nurbs_interp_ros.core.plan import curve_from_document
         from nurbs_interp_ros.robot.model import pen_down_rotation
         self.doc, self.period, self.scale = doc, float(period), float(doc.length_scale_to_m)
         self.rotation = pen_down_rotation(robot_cfg.placement)
         self._done_status = None
         self._ended = False
+        self.listener = listener        # called (kind, info) on "retimed", "retime_refused", "capped"
+        self.feed_scale = float(feed_scale)   # the feed override it was planned with
         self._read_lock = threading.RLock()
         self._server = _take_server(robot_cfg)
         self.number = next(_NUMBERS)
-        if not self._server.send(("job", self.number, doc, planner_cfg, robot_cfg, self.period, int(credit))):
+        if not self._server.send(("job", self.number, doc, planner_cfg, robot_cfg, self.period, int(credit),
+                                  float(feed_scale))):
             self.close()
             raise RuntimeError("windowed planner process: the job could not be sent (the process ended)")
         self.curve = curve_from_document(doc)        # while the server plans the first chunk
@@ -275,7 +331,8 @@ class RemoteStreamJob:
     @staticmethod
     def _chunk(d: dict) -> _Chunk:
         return _Chunk(k0=d["k0"], t=d["t"], q=d["q"], targets=d["targets"], last=d["last"],
-                      samples=SimpleNamespace(u=d["u"], s=d["s"], v=d["v"], a=d["a"], j=d["j"]))
+                      samples=SimpleNamespace(u=d["u"], s=d["s"], v=d["v"], a=d["a"], j=d["j"]),
+                      gen=d.get("gen", 0), held=d.get("held", False))
 
     def _recv(self):
         """The next message of this job (those of an earlier job are dropped); a message that
@@ -306,10 +363,18 @@ class RemoteStreamJob:
                 return
             elif msg[0] == "stopped":
                 return
+            elif msg[0] in ("retimed", "retime_refused", "capped"):
+                if self.listener is not None:
+                    self.listener(msg[0], msg[1])
             elif msg[0] == "problem":
                 _raise(msg[1])
             else:
                 raise RuntimeError(f"windowed planner process failed:\n{msg[1]}")
+
+    def retime(self, i: int, feed_scale: float, gen: int) -> None:
+        """Ask the planning process to plan the rest again after curve setpoint ``i`` (see
+        robot.stream_job.StreamJob.retime); its chunks carry ``gen``."""
+        self._server.send(("retime", self.number, int(i), float(feed_scale), int(gen)))
 
     def accepted_status(self) -> dict:
         return {"windowed": True, "horizon_setpoints": self.horizon.setpoints,

@@ -1,0 +1,156 @@
+"""Feed override and feed hold of the running job (planner_node's ``feed_override`` and
+``feed_hold`` topics), as on a CNC control.
+
+``feed_override`` (std_msgs/Float64): the feed cap as a fraction of the document's feedrate,
+0 .. ``override.max``; it holds for the running job and every later one (a knob, not a per-job
+setting). ``feed_hold`` (std_msgs/Bool): true stops the running job on its path (jerk-limited,
+the job stays alive, ``held`` with u and s); false resumes it from there at the current override.
+A change re-times the running windowed job (ros.stream_feed.ChunkFeed.retime: the planning
+process plans the rest again from the setpoint ``override.reaction_setpoints`` ahead of the
+stream). Tangential acceleration, jerk, centripetal acceleration and chord error keep the
+document's limits through every change; a joint velocity or acceleration problem found ahead of
+an override above 1 lowers it (``override_capped``, with the reason) instead of failing the job.
+
+planner_status events (not terminal): ``override`` (the change reached the planning process:
+``override``, ``requested``, ``index`` and ``u`` where it applies, ``plan_s``), ``override_capped``,
+``override_refused`` (a bad value, or nothing to apply it to: ``reason``; the job goes on),
+``holding`` / ``held`` (u, s [m]) / ``resumed``. Every re-timing's reaction (message to the
+first changed setpoint published) is in the job's terminal status (``retimings``).
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+__all__ = ["FeedControl"]
+
+
+class FeedControl:
+    """The override and hold state of a planner node and their application to its running job.
+
+    ``status(job, state, **fields)`` publishes planner_status; ``running()`` gives (job id,
+    ChunkFeed or None, the stream index about to be published) of the running job."""
+
+    def __init__(self, status, running, maximum: float, initial: float, reaction_setpoints: int, log):
+        if not (math.isfinite(maximum) and maximum >= 0.0):
+            raise ValueError(f"override.max: must be a finite number >= 0, got {maximum!r}")
+        self.status, self.running, self.maximum, self.log = status, running, float(maximum), log
+        self.reaction = int(reaction_setpoints)
+        if self.reaction < 1:
+            raise ValueError(f"override.reaction_setpoints: must be >= 1, got {reaction_setpoints!r}")
+        self.override = self._valid(initial, "override.initial")
+        self.hold = False
+        self._lock = threading.Lock()
+        self.pending: dict[int, dict] = {}       # curve index -> the re-timing waiting to be streamed
+        self.reactions: list[dict] = []          # this job's re-timings, as streamed
+
+    def _valid(self, value, name="feed_override") -> float:
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name}: must be a number, got {value!r}") from None
+        if math.isnan(x):
+            raise ValueError(f"{name}: must be a number, got NaN")
+        if x < 0.0:
+            raise ValueError(f"{name}: must be >= 0 (0 is a hold), got {x:g}")
+        if x > self.maximum:
+            raise ValueError(f"{name}: must be <= override.max = {self.maximum:g}, got {x:g}")
+        return x
+
+    # -- messages ----------------------------------------------------------------------------------
+    def on_override(self, msg) -> None:
+        t_msg = time.perf_counter()
+        job, feed, k = self.running()
+        try:
+            value = self._valid(msg.data)
+        except ValueError as exc:
+            self.status(job, "override_refused", reason=str(exc), requested=_plain(msg.data))
+            return
+        self.override = value
+        if job is None or self.hold:
+            self.log.info(f"feed override {value:g}" + (" (held: applies on resume)" if self.hold else ""))
+            return
+        self._apply(job, feed, k, value, "override", t_msg)
+
+    def on_hold(self, msg) -> None:
+        t_msg = time.perf_counter()
+        job, feed, k = self.running()
+        hold = bool(msg.data)
+        if hold == self.hold:
+            return
+        if job is None:
+            self.status(None, "override_refused", reason=f"feed_hold {hold}: no job running")
+            return
+        if self._apply(job, feed, k, 0.0 if hold else self.override, "hold" if hold else "resume", t_msg):
+            self.hold = hold
+            self.status(job, "holding" if hold else "resumed", override=self.override)
+
+    def _apply(self, job, feed, k: int, scale: float, kind: str, t_msg: float) -> bool:
+        if feed is None:
+            self.status(job, "override_refused", reason=f"{kind}: the running job is planned whole "
+                        "(stream.windowed_above_s): it cannot be re-timed", requested=scale)
+            return False
+        i = feed.retime(k + self.reaction, scale)
+        if i is None:
+            self.status(job, "override_refused", reason=f"{kind}: no setpoint ahead of the stream to "
+                        "re-time after (the job is ending or stopping)", requested=scale)
+            return False
+        with self._lock:
+            self.pending[i + 1] = {"kind": kind, "requested": scale, "index": i, "t_msg": t_msg}
+        return True
+
+    # -- the streamer and the planning process ---------------------------------------------------------
+    def streamed(self, job: str, feed, i: int, feed_row) -> None:
+        """The streamer published curve setpoint i: a re-timing's first one ends its reaction;
+        the first held setpoint is reported ('held', u and s [m])."""
+        if i in self.pending:
+            with self._lock:
+                r = self.pending.pop(i, None)
+            if r is not None:
+                r["reaction_ms"] = round((time.perf_counter() - r.pop("t_msg")) * 1e3, 3)
+                self.reactions.append(r)
+        if self.hold and feed.held and i >= feed.held_index and not feed.announced:
+            feed.announced = True
+            self.status(job, "held", u=float(feed_row[0]), s=float(feed_row[1]))
+
+    def on_planning_event(self, job: str, kind: str, info: dict) -> None:
+        """From the planning process: "retimed", "retime_refused", "capped"."""
+        if kind == "retimed":
+            self.status(job, "override", override=info.get("feed_scale"), requested=info.get("requested"),
+                        index=info.get("index"), u=info.get("u"), plan_s=info.get("plan_s"))
+        elif kind == "capped":
+            self.override = min(self.override, float(info.get("feed_scale", self.override)))
+            self.status(job, "override_capped", override=info.get("feed_scale"), index=info.get("index"),
+                        reason=info.get("reason"))
+        else:
+            self.status(job, "override_refused", reason=info.get("reason"), index=info.get("index"))
+
+    def job_started(self, job: str, stream_job, feed) -> None:
+        """A job starts streaming (a hold is per job; the override carries over): a windowed job
+        planned at another override is re-timed at its first curve setpoint."""
+        with self._lock:
+            self.pending.clear()
+            self.reactions = []
+        self.hold = False
+        if stream_job is None:
+            return
+        stream_job.listener = lambda kind, info: self.on_planning_event(job, kind, info)
+        if self.override != stream_job.feed_scale:
+            self._apply(job, feed, feed.start - self.reaction, self.override, "override", time.perf_counter())
+
+    def job_ended(self) -> list[dict]:
+        with self._lock:
+            self.pending.clear()
+            out, self.reactions = self.reactions, []
+        self.hold = False
+        return out
+
+
+def _plain(x):
+    """A requested value as the status can carry it (JSON has no NaN or infinity)."""
+    try:
+        f = float(x)
+    except (TypeError, ValueError):
+        return repr(x)
+    return f if math.isfinite(f) else repr(f)

@@ -1,0 +1,154 @@
+"""Feed override and feed hold on the nodes (planner_node + sim_node as processes, loopback DDS):
+override steps mid-curve, hold + resume, hold + cancel, an override at the end of the curve and
+bad values. Each job is checked on what the planner streamed: the feed rows (u, s, v, a, j)
+within the document's limits at every setpoint (v within the largest override asked), the path
+unchanged (the FK of every streamed joint setpoint on the curve), the exact end (u = 1, v = 0)."""
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from test_nodes_e2e import BUTTERFLY, TERMINAL, running_system
+
+pytestmark = pytest.mark.pinocchio
+TOL = 1.0 + 1e-6
+
+
+@pytest.fixture(scope="module")
+def system():
+    with running_system() as s:
+        col = s[0]
+        ros = col.ros
+        col.pub_override = col.node.create_publisher(ros.std_msgs.msg.Float64, "feed_override", 10)
+        col.pub_hold = col.node.create_publisher(ros.std_msgs.msg.Bool, "feed_hold", 10)
+        end = time.time() + 20
+        while time.time() < end and not (col.pub_override.get_subscription_count()
+                                         and col.pub_hold.get_subscription_count()):
+            time.sleep(0.05)
+        assert col.pub_override.get_subscription_count() and col.pub_hold.get_subscription_count()
+        yield s
+        override(col, 1.0)                     # leave the knob where the other modules expect it
+
+
+def override(col, value):
+    m = col.ros.std_msgs.msg.Float64()
+    m.data = float(value)
+    col.pub_override.publish(m)
+
+
+def hold(col, on):
+    m = col.ros.std_msgs.msg.Bool()
+    m.data = bool(on)
+    col.pub_hold.publish(m)
+
+
+def wait_feed(col, f0, n, timeout=30.0):
+    end = time.time() + timeout
+    while time.time() < end:
+        with col.lock:
+            if len(col.feed) - f0 >= n:
+                return
+        time.sleep(0.002)
+    raise AssertionError(f"fewer than {n} feed rows")
+
+
+def start(col, job):
+    text = json.loads(BUTTERFLY.read_text())
+    text["id"] = job
+    s0, k0, f0 = col.mark()
+    col.send(col.pub_curve, json.dumps(text))
+    col.wait_status(job, ("started",), s0, 60)
+    return s0, k0, f0
+
+
+def finish(col, job, s0, k0, f0, caps=1.0, state="done"):
+    from nurbs_interp_ros.config import load_document
+    from nurbs_interp_ros.robot.config import load_robot_config
+    from nurbs_interp_ros.robot.curve import BaseFrameCurve, contour_errors
+    from nurbs_interp_ros.robot.model import RobotModel
+    end = col.wait_status(job, TERMINAL, s0, 90)
+    time.sleep(0.3)
+    assert end["state"] == state, end
+    with col.lock:
+        feed = np.array(col.feed[f0:])
+        sps = [q for _, q in col.setpoints[k0:]]
+        statuses = [s for s in col.status[s0:] if s["job"] == job]
+    doc = load_document(BUTTERFLY)
+    lim, sc = doc.limits, 1e-3
+    u, s, v, a, j = feed.T
+    assert np.all(v <= caps * lim.feedrate * sc * TOL) and np.all(v >= -1e-12)
+    assert np.all(np.abs(a) <= lim.max_tangential_acceleration * sc * TOL)
+    assert np.all(np.abs(j) <= lim.max_jerk * sc * TOL)
+    assert np.all(np.diff(s) >= -1e-12)
+    v_fd = np.diff(s) / 1e-3                   # no jump at a splice
+    assert np.max(np.abs(v_fd - 0.5 * (v[1:] + v[:-1]))) < 0.01 * lim.feedrate * sc
+    cfg = load_robot_config()
+    pen = RobotModel(cfg.model).pen_positions(np.array(sps[-len(feed):])[::5])
+    assert np.max(contour_errors(BaseFrameCurve.from_document(doc, cfg.placement), pen)) < 1e-6
+    if state == "done":
+        assert u[-1] == 1.0 and v[-1] == 0.0 and end["u_end"] == 1.0
+    return end, statuses, feed
+
+
+def test_override_steps_mid_curve(system):
+    col = system[0]
+    s0, k0, f0 = start(col, "ov-steps")
+    for n, value in ((800, 0.5), (1800, 1.5), (2600, 0.2), (3400, 1.0)):
+        wait_feed(col, f0, n)
+        override(col, value)
+    end, statuses, feed = finish(col, "ov-steps", s0, k0, f0, caps=1.5)
+    changes = [s for s in statuses if s["state"] == "override"]
+    assert [c["override"] for c in changes] == [0.5, 1.5, 0.2, 1.0], statuses
+    v = feed[:, 2]
+    i2, i3 = changes[0]["index"], changes[1]["index"]
+    assert np.max(v[i2 + 300:i3]) <= 0.5 * 0.1 * TOL     # the 0.5 cap (feedrate 0.1 m/s) held
+    assert len(end["retimings"]) == 4 and all(r["reaction_ms"] > 0 for r in end["retimings"])
+    print("\noverride reactions [ms]:", [r["reaction_ms"] for r in end["retimings"]],
+          "plan_s:", [c["plan_s"] for c in changes])
+
+
+def test_hold_then_resume(system):
+    col = system[0]
+    s0, k0, f0 = start(col, "hold-resume")
+    wait_feed(col, f0, 1500)
+    hold(col, True)
+    held = col.wait_status("hold-resume", ("held",), s0, 10)
+    time.sleep(0.5)
+    hold(col, False)
+    end, statuses, feed = finish(col, "hold-resume", s0, k0, f0)
+    states = [s["state"] for s in statuses]
+    assert states.index("holding") < states.index("held") < states.index("resumed"), states
+    u, s, v = feed[:, 0], feed[:, 1], feed[:, 2]
+    rest = np.flatnonzero((v == 0.0) & (u > 0.0) & (u < 1.0))
+    assert rest.size >= 400 and np.ptp(s[rest]) == 0.0        # held 0.5 s on the path, at rest
+    assert held["s"] == pytest.approx(s[rest[0]], abs=1e-12) and 0.0 < held["u"] < 1.0
+
+
+def test_hold_then_cancel(system):
+    col = system[0]
+    s0, k0, f0 = start(col, "hold-cancel")
+    wait_feed(col, f0, 1200)
+    hold(col, True)
+    col.wait_status("hold-cancel", ("held",), s0, 10)
+    time.sleep(0.2)
+    col.send(col.pub_cancel, "")
+    end, statuses, feed = finish(col, "hold-cancel", s0, k0, f0, state="cancelled")
+    assert feed[-1, 2] == 0.0 and feed[-1, 0] < 1.0
+
+
+def test_an_override_at_the_end_and_bad_values_refused_the_job_goes_on(system):
+    col = system[0]
+    s0, k0, f0 = start(col, "ov-end")
+    wait_feed(col, f0, 500)
+    for bad in (-0.5, float("nan"), 2.0):
+        override(col, bad)
+    wait_feed(col, f0, 4835)                   # 16 setpoints before the end (4851)
+    override(col, 0.5)
+    end, statuses, feed = finish(col, "ov-end", s0, k0, f0)
+    refused = [s for s in statuses if s["state"] == "override_refused"]
+    assert len(refused) >= 3 and all("feed_override" in r["reason"] for r in refused[:3]), refused
+    assert ">= 0" in refused[0]["reason"] and "NaN" in refused[1]["reason"] and "override.max" in refused[2]["reason"]
+    override(col, 1.0)

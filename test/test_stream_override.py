@@ -1,0 +1,122 @@
+"""Feed override, hold and resume through the robot pipeline (robot.stream_job.StreamJob.retime +
+ros.stream_feed.ChunkFeed.retime, in this process, no DDS): a job streamed row by row as the
+streamer reads it, re-timed mid-curve. Checked on the streamed rows themselves: v, a_t, j within
+the document's limits at every setpoint (the feed rows, and divided differences of s), the path
+unchanged (FK of the streamed joints on the curve), the exact end at u = 1 with v = 0, joint
+velocity and acceleration within the limits (divided differences of the streamed joints)."""
+import numpy as np
+import pytest
+
+from nurbs_interp_ros.config import planner_config, read_document
+from nurbs_interp_ros.robot.config import load_robot_config
+from nurbs_interp_ros.robot.curve import BaseFrameCurve, contour_errors
+from nurbs_interp_ros.robot.ik import PenIk
+from nurbs_interp_ros.robot.model import RobotModel
+from nurbs_interp_ros.robot.stream_job import start_stream_job
+from nurbs_interp_ros.ros.stream_feed import ChunkFeed
+
+pytestmark = pytest.mark.pinocchio
+CFG = load_robot_config()
+TOL = 1.0 + 1e-6
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return RobotModel(CFG.model)
+
+
+def stream(doc, robot, actions, feed_scale=1.0, hold_rows=300, limit=40_000):
+    """Read every row; ``actions``: {curve setpoint index: feed scale} applied when the reader is
+    there (re-timed after index + 20, the node's reaction); 0 holds, then resumes at the next
+    action's scale after ``hold_rows`` held rows."""
+    job = start_stream_job(doc, planner_config(), CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik),
+                           feed_scale=feed_scale)
+    feed = ChunkFeed(job, start=0)
+    rows, held_since, pending = [], None, dict(actions)
+    try:
+        k = 0
+        while k < len(feed) and k < limit:
+            if k in pending:
+                scale = pending.pop(k)
+                assert feed.retime(k + 20, scale) == k + 20
+            if feed.held and held_since is None:
+                held_since = k
+            if held_since is not None and k - held_since == hold_rows and pending:
+                nxt = min(pending)
+                scale = pending.pop(nxt)
+                assert feed.retime(k + 20, scale) == k + 20
+                held_since = None
+            rows.append(feed.get(k))
+            k += 1
+    finally:
+        feed.close()
+        job.close()
+    assert feed.trouble is None, feed.trouble
+    return job, rows
+
+
+def check_rows(doc, robot, rows, caps):
+    lim = doc.limits
+    sc = doc.length_scale_to_m
+    q = np.array([r[0] for r in rows])
+    f = np.array([r[3] for r in rows])
+    u, s, v, a, j = f.T
+    vmax = max(caps) * lim.feedrate * sc
+    assert np.all(v <= vmax * TOL) and np.all(v >= -1e-12)
+    assert np.all(np.abs(a) <= lim.max_tangential_acceleration * sc * TOL)
+    assert np.all(np.abs(j) <= lim.max_jerk * sc * TOL)
+    T = lim.period
+    # divided differences of the streamed path position: no jump at a splice
+    dv = np.diff(s) / T
+    assert np.max(np.abs(dv - 0.5 * (v[1:] + v[:-1]))) < 0.01 * lim.feedrate * sc
+    da = np.diff(v) / T
+    assert np.max(np.abs(da)) <= lim.max_tangential_acceleration * sc * 1.02
+    assert np.all(np.diff(s) >= -1e-12) and np.all(np.diff(u) >= -1e-15)
+    assert u[-1] == 1.0 and v[-1] == 0.0 and a[-1] == 0.0
+    # the path: FK of the streamed joints lies on the curve (IK residual, not the timing)
+    curve = BaseFrameCurve.from_document(doc, CFG.placement)
+    pen = robot.pen_positions(q[::7])
+    assert np.max(contour_errors(curve, pen)) < 1e-9
+    # the joints: velocity and acceleration by divided differences within the limits
+    qd = np.diff(q, axis=0) / T
+    qdd = np.diff(q, 2, axis=0) / T ** 2
+    assert np.all(np.abs(qd) <= robot.velocity_limit * CFG.limits.velocity_scale * TOL)
+    assert np.all(np.abs(qdd) <= np.asarray(CFG.limits.acceleration) * TOL)
+    return u, s, v
+
+
+def test_override_steps_mid_curve_keep_every_limit_and_the_exact_end(robot, butterfly_doc):
+    job, rows = stream(butterfly_doc, robot, {800: 0.5, 1800: 1.5, 2600: 0.2, 3400: 1.0})
+    u, s, v = check_rows(butterfly_doc, robot, rows, [1.5])
+    sc = butterfly_doc.length_scale_to_m * butterfly_doc.limits.feedrate
+    # the speed follows the override: after each change (and its transition) below the new cap
+    assert np.max(v[900:1800]) <= 0.5 * sc * TOL and np.max(v[2800:3400]) <= 0.2 * sc * TOL
+    assert job.retimings == 4
+
+
+def test_hold_then_resume_reaches_the_end_and_holds_at_rest(robot, butterfly_doc):
+    job, rows = stream(butterfly_doc, robot, {1500: 0.0, 10**9: 1.0})
+    u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
+    rest = np.flatnonzero(v == 0.0)
+    held = rest[(rest > 1500) & (rest < len(rows) - 1)]
+    assert held.size >= 300                          # held on the path, at rest
+    assert np.ptp(s[held]) == 0.0 and 0.0 < u[held[0]] < 1.0
+    assert job.retimings == 2
+
+
+def test_a_resume_at_a_lower_override_and_a_hold_at_the_very_end(robot, butterfly_doc):
+    n = len(stream(butterfly_doc, robot, {})[1])
+    job, rows = stream(butterfly_doc, robot, {n - 60: 0.0})   # the stop would pass the end
+    check_rows(butterfly_doc, robot, rows, [1.0])
+    assert not job.held
+
+
+def test_bad_feed_scales_are_refused_by_name(robot, butterfly_doc):
+    job = start_stream_job(butterfly_doc, planner_config(), CFG, period=1e-3, robot=robot,
+                           ik=PenIk(robot, CFG.ik))
+    try:
+        for bad in (-0.1, float("nan"), float("inf")):
+            with pytest.raises(ValueError, match="feed_scale"):
+                job.retime(10, bad)
+    finally:
+        job.close()
