@@ -10,6 +10,8 @@ Every figure is measured in one run on one machine, beside a peer or a bound whe
 6. The 1 kHz stream over the transport in a real-time butterfly run, beside an empty loop.
 7. Long toolpaths: time to the first sample and peak memory against the job's duration, whole-job
    against windowed planning (``robot.job_footprint``, one child process per pipeline).
+8. Re-timing cost (``bench_retime``): time from a state to the first chunk, time per sample
+   against the normal plan.
 """
 from __future__ import annotations
 
@@ -358,6 +360,11 @@ def bench_long_toolpaths(quick: bool) -> list[dict]:
     return rows
 
 
+def _bench_retime(quick: bool) -> list[dict]:
+    from .bench_retime import bench_retime
+    return bench_retime(quick)
+
+
 def _print_table(title: str, rows: list[dict]) -> None:
     print(f"\n## {title}")
     if not rows:
@@ -393,6 +400,9 @@ def bench_main(argv=None) -> int:
         ("lookahead", "7. Long toolpaths, whole-job vs windowed planning: time to the first sample (goal <= 0.5 s), "
          "peak RSS [MB], traversal time ratio (goal 1.000 within 1e-3); lookahead_s = look-ahead / feedrate",
          lambda: bench_long_toolpaths(args.quick)),
+        ("retime", "8. Re-timing a running motion (feed override / hold / resume): time to the first chunk of 50 "
+         "from a state (20 ms reaction budget with the IK) and time per sample, beside the normal plan",
+         lambda: _bench_retime(args.quick)),
     )
     for key, title, fn in sections:
         result[key] = fn()

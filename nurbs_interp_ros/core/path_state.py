@@ -3,14 +3,18 @@
 A :class:`PathState` is one sample already streamed: the windowed planner
 (:func:`~nurbs_interp_ros.core.lookahead.plan_lookahead` with ``start=``) continues the motion from
 it on the same path. ``feed_scale`` is the feed override: the feed cap is feed_scale x the
-document's feedrate; 0 is a hold (a jerk-limited stop on the path).
+document's feedrate; 0 (or below MIN_FEED_SCALE) is a hold (a jerk-limited stop on the path).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-__all__ = ["PathState", "REST_TOLERANCE", "check_feed_scale", "state_of_chunk"]
+__all__ = ["PathState", "MIN_FEED_SCALE", "REST_TOLERANCE", "check_feed_scale", "state_of_chunk"]
+
+# A feed scale below this is a hold (0): a feed of a thousandth would only crawl (and a cap of ~0
+# makes the plan's blocks and samples unbounded).
+MIN_FEED_SCALE = 1e-3
 
 # A state is at rest when |v| <= this x the feedrate and |a| <= this x A_tmax (a hold's end is exact 0).
 REST_TOLERANCE = 1e-12
@@ -52,14 +56,15 @@ class PathState:
 
 
 def check_feed_scale(feed_scale) -> float:
-    """feed_scale as a float: finite and >= 0 (ValueError naming feed_scale otherwise)."""
+    """feed_scale as a float: finite and >= 0 (ValueError naming feed_scale otherwise); below
+    MIN_FEED_SCALE it is 0.0 (a hold)."""
     try:
         x = float(feed_scale)
     except (TypeError, ValueError):
         raise ValueError(f"feed_scale: must be a finite number >= 0, got {feed_scale!r}") from None
     if isinstance(feed_scale, bool) or not math.isfinite(x) or x < 0.0:
         raise ValueError(f"feed_scale: must be a finite number >= 0, got {feed_scale!r}")
-    return x
+    return x if x >= MIN_FEED_SCALE else 0.0
 
 
 def state_of_chunk(chunk, i: int) -> PathState:

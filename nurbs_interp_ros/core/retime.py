@@ -5,8 +5,8 @@ The windowed planner (``lookahead``) started from a :class:`~.path_state.PathSta
 
 * **hold** (feed_scale 0): the time-optimal jerk-limited stop from (v, a) to v = a = 0 (Ruckig's
   velocity interface, |a| <= A, |j| <= J), sampled on the period grid; the last sample is the
-  first period at or after the stop, exactly the rest state. If the stop would reach the curve's
-  end, the plan continues to the end instead (as a re-timing at the document's feedrate).
+  first period at or after the stop, exactly the rest state (``held``). A stop that ends at the
+  curve's end (to END_RTOL: the running plan's own final brake) ends there, u = 1, not held.
 * **resume** (a state at rest): the window starts at the state's u with speed 0, as the normal start.
 * **re-timing** (a moving state): a *transition* from (s, v, a) to a junction J ahead, reached at
   a = 0 with a speed v_J, by a 1-DOF Ruckig position-interface trajectory (velocity in [0, cap],
@@ -46,6 +46,9 @@ RETIME_MARGIN_PERIODS = 5
 # Bisection on the transition's end speed stops at this relative width.
 SPEED_BISECTION_RTOL = 1e-3
 ENVELOPE_SHAVE = 1e-9
+# A hold whose stop ends within this x the curve's length of its end ends there (u = 1): the running
+# plan's own final brake, to rounding.
+END_RTOL = 1e-9
 # A state braking at the limits to a junction reaches its speed only to rounding: tried this much above.
 EDGE_RTOL = 1e-10
 # The transition's end speed can brake to this fraction of v^R(kappa) at every point of a dense grid
@@ -178,7 +181,8 @@ def _check(pl, st, smp, feed_cap: float):
     uu, vv = np.concatenate([[st.u], u]), np.concatenate([[st.v], v])
     pts = pl.curve(uu)
     lim = dataclasses.replace(pl.limits, feedrate=feed_cap)
-    chk = allowed_speed(pl.curve, uu, vv, lim, pts)
+    with np.errstate(invalid="ignore"):           # inf x 0 in the unused branch at a standstill step
+        chk = allowed_speed(pl.curve, uu, vv, lim, pts)
     too_fast = vv > chk.allowed * (1.0 + REPAIR_DETECT_TOLERANCE) + REPAIR_ABS_FLOOR * pl.limits.feedrate
     too_fast[0] = False
     return uu, vv, pts, chk, too_fast
@@ -337,34 +341,49 @@ def begin(pl, st) -> None:
     pl.cursor.seek(st.u, st.s, ahead)
     pl.junctions[:] = [Junction(u=st.u, s=st.s, speed_limit=st.v, speed=st.v, reason="start")]
     rest = st.at_rest(pl.limits.feedrate, pl.limits.max_tangential_acceleration)
+    if st.u == 1.0:                                  # at the curve's end: one sample there at rest
+        pl._extend()
+        smp = (np.array([st.k + 1]), np.array([st.s]), np.zeros(1), np.zeros(1), np.zeros(1), np.ones(1))
+        commit_samples(pl, st, smp, _check(pl, st, smp, _feed_cap_during(pl, st)))
+        pl.finished = True
+        return
     if pl.feed_scale == 0.0:
         stop = _stop(pl, st) if not rest else None
         d = stop.s_end if stop is not None else 0.0
         while pl.chain.pieces == [] or (not pl.chain.pieces[-1].last and pl.chain.s_end < st.s + d):
             pl._extend()
-        last = pl.chain.pieces[-1].last
-        if not last or st.s + d < pl.chain.s_end - 1e-9 * max(pl.chain.s_end, 1.0):
-            motion = stop or JerkMotion(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), 0.0, 0.0, 0.0)
-            smp = _samples(pl, st, motion, stop=True)
-            if smp[0].size == 0:                     # at rest already: one sample at rest
-                smp = (np.array([st.k + 1]), np.array([st.s]), np.zeros(1), np.zeros(1), np.zeros(1), np.array([st.u]))
-            commit_samples(pl, st, smp, _check(pl, st, smp, _feed_cap_during(pl, st)))
-            pl.held, pl.finished = True, True
-            return
-        rest = False                                 # the stop reaches the end: plan to the end
+        s_end, tol = pl.chain.s_end, END_RTOL * max(pl.chain.s_end, 1.0)
+        ends = pl.chain.pieces[-1].last and st.s + d >= s_end - tol
+        if ends and st.s + d > s_end + tol:
+            raise PlanningError(f"hold: the shortest stop from u = {st.u:.9f} (v = {st.v:.6g}, a = {st.a:.6g}) "
+                                f"passes the curve's end by {st.s + d - s_end:.6g}")
+        motion = stop or JerkMotion(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), 0.0, 0.0, 0.0)
+        smp = _samples(pl, st, motion, stop=True)
+        if smp[0].size == 0:                         # at rest already: one sample at rest
+            smp = (np.array([st.k + 1]), np.array([st.s]), np.zeros(1), np.zeros(1), np.zeros(1), np.array([st.u]))
+        if ends:                                     # the stop is the running plan's end (to rounding)
+            smp[1][-1], smp[5][-1] = s_end, 1.0
+        commit_samples(pl, st, smp, _check(pl, st, smp, _feed_cap_during(pl, st)))
+        pl.held, pl.finished = not ends, True
+        return
     w.clock = BlockClock(st.k, 0.0)
     if rest:
         w.v0, w.limit[0] = 0.0, 0.0
         return
     tr = find_transition(pl, st)
+    jn = tr.junction
+    if w.end_reached and jn == len(w) - 1:           # the transition is the motion to the end
+        smp = _samples(pl, st, tr.motion, stop=True)
+        smp[1][-1], smp[5][-1] = w.s[-1], 1.0
+        tr.samples, tr.check, pl.finished = smp, _check(pl, st, smp, _feed_cap_during(pl, st)), True
     commit_samples(pl, st, tr.samples, tr.check)
     pl.stats.transition_attempts = tr.attempts
-    jn = tr.junction
     if pl.la.keep_records:
         pl.blocks.append(Block(index=0, u_start=st.u, u_end=w.u[jn], length=w.s[jn] - st.s, v_start=st.v,
                                v_end=tr.speed, duration=tr.motion.duration, profile_type="retime transition",
                                start_reason="start", end_reason=w.reason[jn]))
         pl.junctions.append(Junction(u=w.u[jn], s=w.s[jn], speed_limit=float(w.limit[jn]), speed=tr.speed,
                                      reason=w.reason[jn]))
-    w.commit(jn, tr.speed, BlockClock(st.k, 0.0).advanced(tr.motion.duration, pl.period))
-    pl.chain.drop_before_u(pl._prev[5])
+    if not pl.finished:
+        w.commit(jn, tr.speed, BlockClock(st.k, 0.0).advanced(tr.motion.duration, pl.period))
+        pl.chain.drop_before_u(pl._prev[5])
