@@ -12,7 +12,7 @@ from scipy.integrate import quad
 
 from nurbs_interp_ros.config import read_document
 from nurbs_interp_ros.core.long_curves import curvature_samples_for
-from nurbs_interp_ros.core.lookahead import collect, plan_lookahead
+from nurbs_interp_ros.core.lookahead import LookaheadConfig, collect, plan_lookahead
 from nurbs_interp_ros.core.path_state import MIN_FEED_SCALE, PathState
 from nurbs_interp_ros.core.plan import PlannerConfig, curve_from_document
 from nurbs_interp_ros.core.verify import LIMIT_TOLERANCE, chord_errors, sample_curvature
@@ -49,8 +49,8 @@ def chain2():
     return Running(read_document(butterfly_chain(2)), PlannerConfig(curvature_samples=curvature_samples_for(2)))
 
 
-def retimed(run: Running, start: PathState, scale: float):
-    planner = plan_lookahead(run.doc, run.cfg, start=start, feed_scale=scale)
+def retimed(run: Running, start: PathState, scale: float, chunk: int = 500):
+    planner = plan_lookahead(run.doc, run.cfg, LookaheadConfig(chunk_samples=chunk), start=start, feed_scale=scale)
     return planner, collect(planner)
 
 
@@ -69,8 +69,8 @@ def check_motion(curve, limits, start: PathState, smp, cap: float, *, held: bool
     assert np.all(smp.v >= 0.0)
     # above the cap only while braking to it from the state (a > 0 still lifts v by a^2 / 2J)
     assert np.all(smp.v <= max(cap, start.v + max(start.a, 0.0) ** 2 / (2 * J)) * HOLD)
-    below = np.flatnonzero(smp.v <= cap * HOLD)
-    assert below.size and np.all(smp.v[below[0]:] <= cap * HOLD), (start, cap)
+    late = (k - start.k) * T >= brake_time_bound(start, cap, A, J) + 2 * T
+    assert np.all(smp.v[late] <= cap * HOLD), (start, cap)
     assert np.all(np.abs(smp.a) <= A * HOLD) and np.all(np.abs(smp.j) <= J * HOLD)
     assert np.all(np.abs(np.diff(a)) <= J * T * HOLD + 1e-9), np.max(np.abs(np.diff(a))) / T
     assert np.all(np.abs(np.diff(v)) <= A * T * HOLD + 1e-9)
@@ -87,6 +87,16 @@ def check_motion(curve, limits, start: PathState, smp, cap: float, *, held: bool
         assert smp.u[-1] == 1.0
 
 
+def brake_time_bound(start: PathState, cap: float, A: float, J: float) -> float:
+    """An upper bound on the time to be under the cap for good: a -> 0 at full jerk, then the
+    jerk-limited speed change (zero end accelerations) down to the cap (a feasible strategy)."""
+    t_a = abs(start.a) / J
+    dv = start.v + start.a * abs(start.a) / (2 * J) - cap
+    if dv <= 0.0:
+        return t_a
+    return t_a + (2 * np.sqrt(dv / J) if dv <= A * A / J else dv / A + A / J)
+
+
 def check_s_by_quadrature(curve, smp, picks):
     knots = np.unique(curve.knots)
     for i in picks:
@@ -100,11 +110,11 @@ def cap_of(run, scale):
 
 
 @SLOW
-@given(where=st.floats(0.0, 0.995), scale=SCALES)
-def test_butterfly_retime_keeps_every_limit(butterfly, where, scale):
+@given(where=st.floats(0.0, 0.995), scale=SCALES, chunk=st.sampled_from([50, 500]))
+def test_butterfly_retime_keeps_every_limit(butterfly, where, scale, chunk):
     i = int(where * (butterfly.smp.t.size - 1))
     start = butterfly.state(i)
-    planner, smp = retimed(butterfly, start, scale)
+    planner, smp = retimed(butterfly, start, scale, chunk)
     check_motion(butterfly.curve, butterfly.doc.limits, start, smp, max(cap_of(butterfly, scale), 1e-300),
                  held=planner.held)
     assert planner.held == (scale < MIN_FEED_SCALE and smp.u[-1] < 1.0)
@@ -115,11 +125,11 @@ def test_butterfly_retime_keeps_every_limit(butterfly, where, scale):
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(where=st.floats(0.0, 0.995), scale=SCALES)
-def test_chain_retime_keeps_every_limit(chain2, where, scale):
+@given(where=st.floats(0.0, 0.995), scale=SCALES, chunk=st.sampled_from([50, 500]))
+def test_chain_retime_keeps_every_limit(chain2, where, scale, chunk):
     i = int(where * (chain2.smp.t.size - 1))
     start = chain2.state(i)
-    planner, smp = retimed(chain2, start, scale)
+    planner, smp = retimed(chain2, start, scale, chunk)
     check_motion(chain2.curve, chain2.doc.limits, start, smp, max(cap_of(chain2, scale), 1e-300), held=planner.held)
     check_s_by_quadrature(chain2.curve, smp, [0, smp.t.size - 1])
 

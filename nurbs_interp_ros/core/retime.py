@@ -209,22 +209,27 @@ def _attempt(pl, st, jn: int, v_end: float, feed_cap: float):
 def _best_speed(pl, st, jn: int, v_hi: float, feed_cap: float):
     """The transition to junction jn with the largest end speed <= v_hi that keeps the limits (None
     if there is none) and the last failed attempt that broke a sample limit."""
+    # Ruckig finds no motion where the junction is nearer than the shortest change to (v_end, 0):
+    # the end speed is too low below the speed a -> 0 at once gives, too high above it
+    natural = st.v + st.a * abs(st.a) / (2.0 * pl.plim.j_max)
     verdict, res = _attempt(pl, st, jn, v_hi, feed_cap)
-    if verdict == "low":       # the state on the edge (a running plan's brake to this junction): rounding
+    if verdict == "low" and v_hi <= natural:   # on the edge (a running plan's brake to this junction): rounding
         verdict, res = _attempt(pl, st, jn, v_hi * (1.0 + EDGE_RTOL), feed_cap)
-    if verdict == "ok" or verdict == "low":
-        return (res if verdict == "ok" else None), None
+        if verdict == "low":
+            return None, None
+    if verdict == "ok":
+        return res, None
     failed, best, lo, hi = res, None, 0.0, v_hi
     for _ in range(40):
         mid = 0.5 * (lo + hi)
         verdict, r = _attempt(pl, st, jn, mid, feed_cap)
         if verdict == "ok":
             best, lo = r, mid
-        elif verdict == "low":
+        elif verdict == "low" and mid < natural:
             lo = mid
         else:
             hi, failed = mid, (r if r is not None else failed)
-        if best is not None and hi - lo <= SPEED_BISECTION_RTOL * hi:
+        if (best is not None and hi - lo <= SPEED_BISECTION_RTOL * hi) or hi < SPEED_BISECTION_RTOL * v_hi:
             break
     return best, failed
 
