@@ -4,6 +4,8 @@ streamer reads it, re-timed mid-curve. Checked on the streamed rows themselves: 
 the document's limits at every setpoint (the feed rows, and divided differences of s), the path
 unchanged (FK of the streamed joints on the curve), the exact end at u = 1 with v = 0, joint
 velocity and acceleration within the limits (divided differences of the streamed joints)."""
+import time
+
 import numpy as np
 import pytest
 
@@ -25,6 +27,13 @@ def robot():
     return RobotModel(CFG.model)
 
 
+def wait_rows(feed, k, timeout=30.0):
+    """Until the feed has row k or has ended (the node's streamer is 1 kHz slower than the planner)."""
+    end = time.monotonic() + timeout
+    while not feed.available(k) and not feed.done and feed.trouble is None and time.monotonic() < end:
+        time.sleep(0.001)
+
+
 def stream(doc, robot, actions, feed_scale=1.0, hold_rows=300, limit=40_000):
     """Read every row; ``actions``: {curve setpoint index: feed scale} applied when the reader is
     there (re-timed after index + 20, the node's reaction); 0 holds, then resumes at the next
@@ -38,8 +47,9 @@ def stream(doc, robot, actions, feed_scale=1.0, hold_rows=300, limit=40_000):
         while k < len(feed) and k < limit:
             if k in pending:
                 scale = pending.pop(k)
+                wait_rows(feed, k + 20)
                 assert feed.retime(k + 20, scale) == k + 20
-            if feed.held and held_since is None:
+            if feed.held and held_since is None and k >= feed.held_index:
                 held_since = k
             if held_since is not None and k - held_since == hold_rows and pending:
                 nxt = min(pending)

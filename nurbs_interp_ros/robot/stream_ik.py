@@ -92,7 +92,8 @@ class JointStream:
     def __init__(self, chunks, ik: PenIk, rotation: np.ndarray, robot: RobotModel, limits: LimitsConfig,
                  period: float, scale_to_m: float, placement: PlacementConfig, horizon: int,
                  q_start: np.ndarray | None = None, horizon_distance: float = 0.0,
-                 start_index: int = 0, before: tuple | None = None, figures_from: "JointStream | None" = None):
+                 start_index: int = 0, before: tuple | None = None, figures_from: "JointStream | None" = None,
+                 trusted_s: float = -np.inf):
         if int(horizon) < 1:
             raise ValueError(f"horizon: must be >= 1 setpoint, got {horizon!r}")
         self.source, self.ik, self.rotation, self.robot = chunks, ik, np.asarray(rotation, float), robot
@@ -105,6 +106,13 @@ class JointStream:
         self._q_before = None         # the last checked setpoint (for the next differences)
         self._q_before2 = None
         self.start_index = int(start_index)
+        # A re-timing no faster than the plan before it (feed hold, a lower override, a resume at
+        # the same one) runs over a path the running plan has checked up to ``trusted_s``: there
+        # every position-dependent check (reachability, joint position limits, manipulability) has
+        # passed, so a chunk whose own setpoints are checked may go out before the horizon beyond
+        # it is, as long as it and a stop's distance after it stay within trusted_s.
+        self.trusted_s, self.trusted_releases = float(trusted_s), 0
+        self.checked_s = -np.inf
         if before is not None:        # a continuation (re-timing): the two setpoints before it
             self._q_before2, self._q_before = (np.array(q, float) for q in before)
             self.q_prev = self._q_before.copy()
@@ -200,21 +208,26 @@ class JointStream:
         self._q_before2 = q[n - 2] if n >= 2 else self._q_before
         self._q_before = q[n - 1].copy()
         pending.checked = upto
+        self.checked_s = self._s_at(pending, upto - 1)      # the path is checked up to here
 
     def _release(self, pending: _Pending, final: bool):
-        """Hand on the chunks whose setpoints are checked ``horizon`` beyond their last one."""
+        """Hand on the chunks whose setpoints are checked ``horizon`` beyond their last one (or,
+        for a slower re-timing, checked themselves and within ``trusted_s``, see __init__)."""
         while pending.chunks:
             head = pending.chunks[0]
             end = head.k0 + len(head)
             ahead = pending.checked - end          # setpoints checked beyond the chunk's last
             if not final:
-                if ahead < self.horizon:
+                s_end = float(head.samples.s[-1])
+                s_checked = self._s_at(pending, pending.checked - 1) if ahead >= 0 else -np.inf
+                full = ahead >= self.horizon and s_checked - s_end >= self.horizon_distance
+                trusted = ahead >= 0 and s_end + self.horizon_distance <= self.trusted_s
+                if not (full or trusted):
                     break
-                s_checked = self._s_at(pending, pending.checked - 1)
-                if s_checked - float(head.samples.s[-1]) < self.horizon_distance:
-                    break
+                if not full:
+                    self.trusted_releases += 1
             pending.chunks.pop(0)
-            if not final:
+            if not final and ahead >= self.horizon:
                 self.min_ahead = min(self.min_ahead, ahead)
                 self.min_ahead_distance = min(self.min_ahead_distance,
                                               self._s_at(pending, pending.checked - 1) - float(head.samples.s[-1]))

@@ -131,8 +131,10 @@ class StreamJob:
             self._remember(chunk)
             return chunk
 
-    def chunks(self) -> Iterator[JointChunk]:
-        """The first chunk, then the rest; while held, waits for :meth:`retime` (or close)."""
+    def chunks(self, until_done: bool = True) -> Iterator[JointChunk]:
+        """The first chunk, then the rest, up to the curve's end; with ``until_done`` False (and
+        while held) waits after the plan's end for a :meth:`retime` (which may still come for
+        setpoints handed on) or close."""
         self._remember(self.first)
         yield self.first
         while True:
@@ -141,7 +143,7 @@ class StreamJob:
                 yield chunk
                 continue
             with self._cv:
-                while self._rest is None and self.held and not self._closed:
+                while self._rest is None and not self._closed and (self.held or not until_done):
                     self._cv.wait(0.5)
                 if self._rest is None:
                     return
@@ -181,6 +183,8 @@ class StreamJob:
         with self._cv:
             last = self._history[-1]
             end = last.k0 + len(last) - 1
+            if self._closed:
+                raise ValueError("the job is closed")
             if i > end and not (self.held and self._rest is None):
                 raise ValueError(f"setpoint {i}: beyond the last one handed on ({end})")
             if i >= end:                              # at rest at the hold's end
@@ -194,9 +198,12 @@ class StreamJob:
                 chunk_samples=CHUNK, first_chunk_samples=RETIME_FIRST_CHUNK, keep_records=False),
                 start=state, feed_scale=scale)
             old = self.stream
+            lim = self.doc.limits
+            horizon = stop_horizon(_with_feedrate(lim, max(scale, state.v / lim.feedrate, 1e-3) * lim.feedrate))
+            trusted = old.checked_s if scale <= self.feed_scale else -np.inf
             stream = JointStream(planner, ik or old.ik, old.rotation, old.robot, old.limits, old.period, old.scale,
-                                 old.placement, old.horizon, horizon_distance=old.horizon_distance,
-                                 start_index=i + 1, before=before, figures_from=old)
+                                 old.placement, horizon.setpoints, horizon_distance=horizon.distance,
+                                 start_index=i + 1, before=before, figures_from=old, trusted_s=trusted)
             self.planner, self.stream, self._rest = planner, stream, iter(stream)
             self.gen = self.gen + 1 if gen is None else int(gen)
             self.feed_scale, self.held, self.retimings = scale, False, self.retimings + 1
@@ -204,6 +211,13 @@ class StreamJob:
                 self._history.pop()
             self._cv.notify_all()
             return {"u": u, "s": s, "index": i, "feed_scale": scale, "gen": self.gen}
+
+
+def _with_feedrate(limits, feedrate: float):
+    """The limits a path stop's horizon is bounded with, at another feed cap."""
+    from types import SimpleNamespace
+    return SimpleNamespace(feedrate=float(feedrate), max_tangential_acceleration=limits.max_tangential_acceleration,
+                           max_jerk=limits.max_jerk, period=limits.period)
 
 
 def start_stream_job(doc, planner_cfg, robot_cfg: RobotConfig, *, period: float | None = None,
@@ -220,7 +234,8 @@ def start_stream_job(doc, planner_cfg, robot_cfg: RobotConfig, *, period: float 
     planner = plan_lookahead(doc, planner_cfg, lookahead or LookaheadConfig(
         chunk_samples=CHUNK, first_chunk_samples=FIRST_CHUNK, keep_records=False),
                              **({} if feed_scale == 1.0 else {"feed_scale": feed_scale}))
-    horizon = stop_horizon(doc.limits, margin_s)
+    horizon = stop_horizon(doc.limits if feed_scale == 1.0 else
+                           _with_feedrate(doc.limits, max(float(feed_scale), 1e-3) * doc.limits.feedrate), margin_s)
     scale = float(doc.length_scale_to_m)
     stream = JointStream(planner, ik, rotation, robot, robot_cfg.limits, period, scale, robot_cfg.placement,
                          horizon.setpoints, horizon_distance=horizon.distance)

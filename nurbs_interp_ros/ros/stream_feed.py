@@ -113,27 +113,27 @@ class ChunkFeed:
         from .realtime import set_normal_scheduling
         set_normal_scheduling()            # planning ahead is not the streamer's real-time work
         try:
-            for chunk in self.job.chunks():
+            for chunk in self.job.chunks(until_done=False):
                 gen = getattr(chunk, "gen", 0)
-                with self._cv:
+                with self._cv:                   # rows and the tail of the current generation only
                     if gen != self._gen:
                         continue                 # a chunk planned before the latest re-timing
-                    tail = self._tail
-                if tail is not None and not self._push(self._tail_row(tail, chunk.q[0]), gen):
-                    return
-                rows, self._tail = self._rows_of(chunk)
-                if not self._push(rows, gen):
-                    return
-                if chunk.last:
-                    if not self._push(self._tail_row(self._tail, None), gen):
+                    out = [] if self._tail is None else [self._tail_row(self._tail, chunk.q[0])]
+                    rows, self._tail = self._rows_of(chunk)
+                    out.append(rows)
+                    if chunk.last:
+                        out.append(self._tail_row(self._tail, None))
+                for rows in out:
+                    if not self._push(rows, gen):
                         return
+                if chunk.last:
                     with self._cv:
                         if gen == self._gen:
                             self._tail = None
                             self._end_of_gen(chunk)
                             self._cv.notify_all()
-            with self._cv:
-                self.done = not self.held
+            with self._cv:                      # the job ended (closed): nothing more comes
+                self.done = self.done or not self.held
                 self._cv.notify_all()
         except REJECTIONS as exc:
             with self._cv:
@@ -145,10 +145,13 @@ class ChunkFeed:
                 self._cv.notify_all()
 
     def _end_of_gen(self, chunk) -> None:
-        """The last chunk of the plan so far: the curve's end, or the end of a hold's stop."""
+        """The last chunk of the plan so far: the curve's end (``done``; a re-timing may still
+        re-open it), or the end of a hold's stop (``held``)."""
         if getattr(chunk, "held", False):
             self.held, self.held_index, self.announced = True, self._ready - 1, False
             self.held_row = self._rows[-1][1][-1], self._rows[-1][3][-1], self._rows[-1][4][-1]
+        else:
+            self.done = True
 
     # -- streamer --------------------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -196,7 +199,7 @@ class ChunkFeed:
         setpoint index re-timed after, or None if k is not in the rows known (nothing sent)."""
         i = k - self.start
         with self._cv:
-            if self.trouble or self.done or self._closed or i <= self._read and not self.held:
+            if self.trouble or self._closed or i <= self._read and not self.held:
                 return None
             if self.held:
                 if i < self._ready or i <= self._read:
@@ -217,6 +220,7 @@ class ChunkFeed:
                     m = i - k0 + 1
                     self._rows[-1] = (k0, q[:m], qd[:m], pen[:m], feed[:m])
             self._ready = i + 1
+            self.done = False                          # re-opened: the re-timed rows follow
             self._q_before = self._rows[-1][1][-1].copy()
             self._tail = None
             self._gen += 1

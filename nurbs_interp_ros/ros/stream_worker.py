@@ -128,13 +128,13 @@ def _run_job(conn, models, n, doc, planner_cfg, robot_cfg, period: float, credit
 def _serve_chunks(conn, n, job, credit: int, ik):
     """Send the job's chunks as the node takes them; re-time it when asked (feed override, hold,
     resume: ("retime", n, index, feed_scale, gen)); while held, wait for the resume."""
-    chunk = None
+    chunk, done_sent = None, False
     while True:
         if chunk is None:
             chunk = _next_capped(conn, n, job, ik)
-            if chunk is None and not job.held:
-                conn.send((n, "done", job.done_status()))
-                return None
+            if chunk is None and not job.held and not done_sent:
+                conn.send((n, "done", job.done_status()))   # a re-timing may still come: wait
+                done_sent = True
             if chunk is not None and chunk.gen != job.gen:
                 chunk = None                         # planned before the latest re-timing
                 continue
@@ -157,7 +157,7 @@ def _serve_chunks(conn, n, job, credit: int, ik):
                 except ValueError as exc:
                     conn.send((n, "retime_refused", {"gen": gen, "index": i, "reason": str(exc)}))
                     continue
-                chunk = None
+                chunk, done_sent = None, False
                 info.update(requested=float(scale), plan_s=round(time.perf_counter() - t0, 6))
                 conn.send((n, "retimed", info))
             continue
@@ -343,7 +343,7 @@ class RemoteStreamJob:
             while True:
                 msg = self._server.recv()
                 if msg[0] == self.number:
-                    if msg[1] in ("done", "problem", "error", "rejected", "stopped"):
+                    if msg[1] in ("problem", "error", "rejected", "stopped"):
                         self._ended = True
                     return msg[1:]
 
@@ -351,16 +351,19 @@ class RemoteStreamJob:
     def plan(self):
         return self
 
-    def chunks(self):
+    def chunks(self, until_done: bool = True):
+        """The job's chunks; ``until_done`` False: go on after the plan is complete (a re-timing
+        may re-open it) until the job is closed, as ros.stream_feed reads them."""
         yield self.first
         while True:
             msg = self._recv()
             if msg[0] == "chunk":
                 self._server.send(("credit", self.number, 1))
                 yield self._chunk(msg[1])
-            elif msg[0] == "done":
+            elif msg[0] == "done":           # the plan is complete (a re-timing may re-open it)
                 self._done_status = msg[1]
-                return
+                if until_done:
+                    return
             elif msg[0] == "stopped":
                 return
             elif msg[0] in ("retimed", "retime_refused", "capped"):
