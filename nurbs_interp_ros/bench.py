@@ -360,6 +360,11 @@ def bench_long_toolpaths(quick: bool) -> list[dict]:
     return rows
 
 
+def _bench_reaction(quick: bool) -> list[dict]:
+    from .bench_reaction import bench_reaction
+    return bench_reaction(quick)
+
+
 def _bench_retime(quick: bool) -> list[dict]:
     from .bench_retime import bench_retime
     return bench_retime(quick)
@@ -379,6 +384,9 @@ def bench_main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="nurbs_bench", description=__doc__)
     ap.add_argument("--quick", action="store_true", help="fewer repeats (CI smoke run, < 1 min)")
     ap.add_argument("--out", default=None, help="also write the tables as DIR/bench.json")
+    ap.add_argument("--section", action="append", default=None, metavar="KEY",
+                    help="run only this section (repeatable): evaluation, scurve, traversal, interpolation, "
+                         "planning, robot, stream, lookahead, retime, reaction")
     args = ap.parse_args(argv)
     machine = {"python": platform.python_version(), "machine": platform.machine(),
                "processor": platform.processor() or platform.machine(),
@@ -403,8 +411,16 @@ def bench_main(argv=None) -> int:
         ("retime", "8. Re-timing a running motion (feed override / hold / resume): time to the first chunk of 50 "
          "from a state (20 ms reaction budget with the IK) and time per sample, beside the normal plan",
          lambda: _bench_retime(args.quick)),
+        ("reaction", "9. Feed override / hold reaching the setpoint stream (the planning process + ChunkFeed read "
+         "at 1 kHz, no DDS): request -> reply, first re-timed row, first re-timed setpoint read (goal <= 20 ms)",
+         lambda: _bench_reaction(args.quick)),
     )
+    unknown = set(args.section or ()) - {key for key, _, _ in sections}
+    if unknown:
+        ap.error(f"--section: unknown {sorted(unknown)}; known: {[key for key, _, _ in sections]}")
     for key, title, fn in sections:
+        if args.section and key not in args.section:
+            continue
         result[key] = fn()
         _print_table(title, result[key])
     result["published"] = PUBLISHED

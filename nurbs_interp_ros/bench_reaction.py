@@ -1,0 +1,83 @@
+"""``nurbs_bench`` section 9: how fast a feed override / hold reaches the setpoint stream.
+
+The robot pipeline as planner_node runs it (ros.stream_worker: the plan, IK and checks in the
+planning process; ros.stream_feed.ChunkFeed in this one), read at 1 kHz as the streamer reads it,
+without DDS. At fixed curve setpoints of the butterfly a re-timing is asked for after the setpoint
+``reaction_setpoints`` (20) ahead of the reader, as FeedControl does. Per change:
+
+* ``reply_ms``: request -> the planning process confirms the new plan ('retimed'), with its
+  ``plan_ms`` (the core re-timing alone);
+* ``rows_ms``: request -> the first re-timed row is available (the reader needs it after 20 ms);
+* ``reaction_ms``: request -> the first re-timed row read (published) by the 1 kHz reader: the
+  message-to-first-changed-setpoint time (20 ms by construction when the rows come in time;
+  more when the reader has to wait for them: ``stall_ms``).
+"""
+from __future__ import annotations
+
+import time
+
+__all__ = ["bench_reaction"]
+
+CHANGES = ((900, 0.5), (1700, 1.5), (2400, 0.2), (3000, 1.0), (3600, 0.0), (None, 1.0))
+REACTION = 20
+
+
+def _run(doc, planner_cfg, robot_cfg) -> list[dict]:
+    from .ros.stream_feed import ChunkFeed
+    from .ros.stream_worker import RemoteStreamJob
+    job = RemoteStreamJob(doc, planner_cfg, robot_cfg, doc.limits.period)
+    events = []
+    job.listener = lambda kind, info: events.append((time.perf_counter(), kind, info))
+    feed = ChunkFeed(job, start=0)
+    rows, todo, waiting = [], list(CHANGES), None
+    t_next = time.perf_counter()
+    k = 0
+    try:
+        while k < len(feed):
+            if waiting is None and todo and (todo[0][0] == k or (todo[0][0] is None and feed.held
+                                                                   and k >= feed.held_index + 200)):
+                _, scale = todo.pop(0)
+                t_req = time.perf_counter()
+                i = feed.retime(k + REACTION, scale)
+                waiting = {"scale": scale, "index": i, "t": t_req, "n_events": len(events), "rows": None}
+            if waiting is not None and waiting["rows"] is None and feed.available(waiting["index"] + 1):
+                waiting["rows"] = time.perf_counter()
+            feed.get(k)
+            t_next = max(t_next + 1e-3, time.perf_counter() - 0.05)
+            while time.perf_counter() < t_next:
+                pass
+            if waiting is not None and k == waiting["index"] + 1:
+                t = time.perf_counter()
+                ev = [e for e in events[waiting["n_events"]:] if e[1] == "retimed"]
+                w = waiting
+                rows.append({"feed_scale": w["scale"], "index": w["index"],
+                             "reply_ms": 1e3 * (ev[0][0] - w["t"]) if ev else float("nan"),
+                             "plan_ms": 1e3 * ev[0][2].get("plan_s", float("nan")) if ev else float("nan"),
+                             "rows_ms": 1e3 * ((w["rows"] or t) - w["t"]),
+                             "reaction_ms": 1e3 * (t - w["t"]),
+                             "stall_ms": max(0.0, 1e3 * (t - w["t"]) - REACTION)})
+                waiting = None
+            k += 1
+    finally:
+        feed.close()
+    return rows
+
+
+def bench_reaction(quick: bool) -> list[dict]:
+    import json
+    from pathlib import Path
+
+    from .config import planner_config, read_document
+    from .robot.config import load_robot_config
+    from .ros.stream_worker import shut_down_servers, warm_up
+    doc = read_document(json.loads((Path(__file__).resolve().parent / "data" / "butterfly.json").read_text()))
+    robot_cfg = load_robot_config()
+    warm_up(robot_cfg)
+    try:
+        out = []
+        for run in range(1 if quick else 3):
+            for row in _run(doc, planner_config(), robot_cfg):
+                out.append({"run": run, **row})
+        return out
+    finally:
+        shut_down_servers()
