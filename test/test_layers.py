@@ -47,7 +47,7 @@ def layer(module: str) -> str:
     if len(parts) == 1 or parts[1] == "core":
         return "core"
     return {"config": "files", "plots": "files", "robot": "robot", "cli": "cli", "ros": "ros",
-            "bench": "bench", "bench_retime": "bench"}[parts[1]]
+            "bench": "bench", "bench_retime": "bench", "bench_reaction": "bench"}[parts[1]]
 
 
 def imports(source: str, module: str, is_package: bool = False) -> list[tuple[int, str]]:
