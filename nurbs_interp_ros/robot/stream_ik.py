@@ -27,6 +27,8 @@ from .model import RobotModel
 
 __all__ = ["JointChunk", "JointStream", "StopHorizon", "stop_horizon"]
 
+INTERRUPT_EVERY = 10
+
 
 @dataclass(frozen=True)
 class StopHorizon:
@@ -112,6 +114,9 @@ class JointStream:
         # passed, so a chunk whose own setpoints are checked may go out before the horizon beyond
         # it is, as long as it and a stop's distance after it stay within trusted_s.
         self.trusted_s, self.trusted_releases = float(trusted_s), 0
+        # called every INTERRUPT_EVERY setpoints of IK (ros.stream_worker: a message from the
+        # node that re-times the job ends this stream's work at once by raising)
+        self.interrupt = None
         self.checked_s = -np.inf
         if before is not None:        # a continuation (re-timing): the two setpoints before it
             self._q_before2, self._q_before = (np.array(q, float) for q in before)
@@ -136,6 +141,8 @@ class JointStream:
         its, man = np.empty(n, int), np.empty(n)
         cfg = self.ik.cfg
         for i in range(n):
+            if self.interrupt is not None and i % INTERRUPT_EVERY == 0:
+                self.interrupt()                 # may raise: the caller drops this stream
             g = k0 + i
             target = pin.SE3(self.rotation, targets[i])
             res = self.ik.solve(target, self.q_prev, cfg.first_max_iterations if g == 0 else None)

@@ -125,21 +125,62 @@ def _run_job(conn, models, n, doc, planner_cfg, robot_cfg, period: float, credit
     return None
 
 
+class _Interrupted(Exception):
+    """A message that ends the stream's current work (a re-timing, a stop, the next job)."""
+
+
+class _Inbox:
+    """Reads the node's messages during the IK (JointStream.interrupt): credit is counted at once,
+    anything else is kept for the loop and interrupts the work in progress."""
+
+    def __init__(self, conn, n: int, credit: int):
+        self.conn, self.n, self.credit, self.kept = conn, n, credit, None
+
+    def __call__(self) -> None:
+        while self.kept is None and self.conn.poll():
+            msg = self.conn.recv()
+            if msg[0] != "job" and msg[1] != self.n:
+                continue                             # for a job that has ended
+            if msg[0] == "credit":
+                self.credit += msg[2]
+                continue
+            self.kept = msg
+        if self.kept is not None:
+            raise _Interrupted()
+
+    def next(self):
+        msg, self.kept = (self.kept, None) if self.kept is not None else (self.conn.recv(), None)
+        return msg
+
+
 def _serve_chunks(conn, n, job, credit: int, ik):
     """Send the job's chunks as the node takes them; re-time it when asked (feed override, hold,
-    resume: ("retime", n, index, feed_scale, gen)); while held, wait for the resume."""
-    chunk, done_sent = None, False
+    resume: ("retime", n, index, feed_scale, gen)); while held, wait for the resume. A re-timing,
+    stop or next job arriving during the IK of a chunk interrupts it at once (_Inbox); if it then
+    does not re-time the job (a refused re-timing), the plan continues from the last setpoint
+    handed on, at the same feed scale and generation."""
+    inbox = _Inbox(conn, n, credit)
+    chunk, done_sent, broken = None, False, False
     while True:
-        if chunk is None:
-            chunk = _next_capped(conn, n, job, ik)
-            if chunk is None and not job.held and not done_sent:
+        if chunk is None and inbox.kept is None:
+            if broken:                               # interrupted by what did not re-time it:
+                job.retime(job.last_handed_on(), job.feed_scale, job.gen, ik)   # continue as it was
+                broken = False
+            job.stream.interrupt = inbox
+            try:
+                chunk = _next_capped(conn, n, job, ik)
+            except _Interrupted:
+                chunk, broken = None, True           # the stream's generator is gone
+            finally:
+                job.stream.interrupt = None
+            if chunk is None and not broken and not job.held and not done_sent:
                 conn.send((n, "done", job.done_status()))   # a re-timing may still come: wait
                 done_sent = True
             if chunk is not None and chunk.gen != job.gen:
                 chunk = None                         # planned before the latest re-timing
                 continue
-        if chunk is None or credit <= 0 or conn.poll():
-            msg = conn.recv()                        # blocks while held or out of credit
+        if chunk is None or inbox.credit <= 0 or inbox.kept is not None or conn.poll():
+            msg = inbox.next()                       # blocks while held or out of credit
             if msg[0] == "job":
                 return msg                           # the node moved on without a stop
             if msg[1] != n:
@@ -148,7 +189,7 @@ def _serve_chunks(conn, n, job, credit: int, ik):
                 conn.send((n, "stopped"))
                 return None
             if msg[0] == "credit":
-                credit += msg[2]
+                inbox.credit += msg[2]
             elif msg[0] == "retime":
                 _, _, i, scale, gen = msg
                 t0 = time.perf_counter()
@@ -157,12 +198,12 @@ def _serve_chunks(conn, n, job, credit: int, ik):
                 except ValueError as exc:
                     conn.send((n, "retime_refused", {"gen": gen, "index": i, "reason": str(exc)}))
                     continue
-                chunk, done_sent = None, False
+                chunk, done_sent, broken = None, False, False
                 info.update(requested=float(scale), plan_s=round(time.perf_counter() - t0, 6))
                 conn.send((n, "retimed", info))
             continue
         conn.send((n, "chunk", _pack(chunk)))
-        credit -= 1
+        inbox.credit -= 1
         chunk = None
 
 
