@@ -10,7 +10,8 @@ The windowed planner (``lookahead``) started from a :class:`~.path_state.PathSta
 * **resume** (a state at rest): the window starts at the state's u with speed 0, as the normal start.
 * **re-timing** (a moving state): a *transition* from (s, v, a) to a junction J ahead, reached at
   a = 0 with a speed v_J, by a 1-DOF Ruckig position-interface trajectory (velocity in [0, cap],
-  |a| <= A, |j| <= J; above the cap it brakes to it first). v_J is at most the junction's speed in
+  |a| <= A, |j| <= J; above the cap, the time-optimal brake to the cap comes first,
+  :func:`transition_motion`). v_J is at most the junction's speed in
   the backward envelope of the window with the new cap (so the window, started at J with v_J,
   scans feasibly), and the largest such speed, found by bisection, for which every transition
   sample keeps the centripetal and chord-error limits (:func:`~.repair.allowed_speed`) and the
@@ -33,7 +34,7 @@ from .lookahead_window import BlockClock
 from .plan import Block, Junction, PlanningError
 from .repair import REPAIR_ABS_FLOOR, REPAIR_DETECT_TOLERANCE, allowed_speed
 from .scurve import max_reachable_speed, min_transition_distance
-from .segmentation import junction_speed_limit
+from .segmentation import curvature_grid, junction_speed_limit
 from .verify import FLUCTUATION_MIN_FEED_FRACTION, centripetal_acceleration, sample_curvature
 
 __all__ = ["JerkMotion", "ruckig_motion", "backward_envelope", "begin", "TransitionResult"]
@@ -131,12 +132,37 @@ def ruckig_motion(v0: float, a0: float, a_max: float, j_max: float, v_target: fl
     return JerkMotion(t0=t0, s0=s, v0=v, a0=a, j=j, duration=float(traj.duration), s_end=s_end, v_end=float(v_target))
 
 
-def backward_envelope(w, plim) -> np.ndarray:
-    """Per window junction: the largest speed from which everything ahead (capped limits, the
-    window's last junction a stop unless it is the curve's end) can still be kept."""
+def _then(first: JerkMotion, second: JerkMotion) -> JerkMotion:
+    """``first`` followed by ``second`` (which starts in first's end state)."""
+    return JerkMotion(t0=np.concatenate([first.t0, second.t0 + first.duration]),
+                      s0=np.concatenate([first.s0, second.s0 + first.s_end]), v0=np.concatenate([first.v0, second.v0]),
+                      a0=np.concatenate([first.a0, second.a0]), j=np.concatenate([first.j, second.j]),
+                      duration=first.duration + second.duration, s_end=first.s_end + second.s_end, v_end=second.v_end)
+
+
+def transition_motion(st, plim, v_end: float, distance: float) -> JerkMotion | None:
+    """From the state to (distance, v_end, a = 0) within [0, cap], |a| <= A, |j| <= J. Above the cap
+    (or lifted above it by a > 0) the time-optimal brake to the cap at a = 0 comes first (Ruckig's
+    velocity interface; its position interface brakes with a != 0 at the cap, longer), then the
+    position-interface motion from there."""
+    cap = plim.v_max
+    if st.v + max(st.a, 0.0) ** 2 / (2.0 * plim.j_max) > cap:
+        brake = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, cap, 2.0 * max(st.v, cap) + 1.0)
+        if brake is not None and brake.s_end < distance:
+            rest = ruckig_motion(cap, 0.0, plim.a_max, plim.j_max, v_end, cap, distance - brake.s_end)
+            if rest is not None:
+                return _then(brake, rest)
+    return ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_end, cap, distance)
+
+
+def backward_envelope(w, plim, s_clear: float) -> np.ndarray:
+    """Per window junction: the largest speed from which everything ahead (capped limits; unless
+    the window reaches the curve's end, a stop at ``s_clear``, up to where the curve has no
+    junction but the window's) can still be kept."""
     lim, _ = w._capped_limits(plim)
     if not w.end_reached:
-        lim[-1] = 0.0
+        room = max(s_clear - w.s[-1], 0.0)
+        lim[-1] = min(lim[-1], max_reachable_speed(0.0, room, plim.a_max, plim.j_max, plim.v_max)) * (1.0 - ENVELOPE_SHAVE)
     lengths = w.lengths()
     b = lim.copy()
     for i in range(b.size - 2, -1, -1):
@@ -192,7 +218,7 @@ def _attempt(pl, st, jn: int, v_end: float, feed_cap: float):
     """One transition to junction jn at v_end: ('low', None) if none exists (too short to brake),
     ('high', result) if a limit breaks, ('ok', result)."""
     w, plim = pl.window, pl.plim
-    motion = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_end, plim.v_max, w.s[jn] - st.s)
+    motion = transition_motion(st, plim, v_end, w.s[jn] - st.s)
     if motion is None:
         return "low", None
     inner = [i for i in range(1, jn) if w.reason[i] not in _CAP_ONLY]
@@ -265,6 +291,14 @@ def _dense_bound(dense, s_j: float, v_hi: float, plim) -> float:
     return v_hi
 
 
+def _settled(pl) -> float:
+    """Arc length up to which the window holds every junction (as the planner's _extend)."""
+    if not pl.chain.pieces:
+        return -np.inf
+    piece = pl.chain.pieces[-1]
+    return float(pl.chain.s_of_u(curvature_grid(pl.cfg.curvature_samples, piece.i1 - 1, piece.i1))[0])
+
+
 def find_transition(pl, st) -> TransitionResult:
     """The transition of a moving state into the window (module docstring)."""
     w, plim = pl.window, pl.plim
@@ -274,14 +308,15 @@ def find_transition(pl, st) -> TransitionResult:
     margin = max(RETIME_MARGIN_PERIODS, int(pl.la.chunk_samples) + 2) * cap * pl.period
     reach = (change.s_end if change is not None else 0.0) + margin
     s_r = st.s + reach
-    while not w.end_reached and w.s[-1] < s_r + 1.5 * pl.stats.braking_distance:
+    while not w.end_reached and _settled(pl) < s_r + 1.5 * pl.stats.braking_distance:
         pl._extend()
-    dense = _dense_limits(pl, st.s, min(w.s[-1], s_r + 1.5 * pl.stats.braking_distance))
-    if s_r < w.s[-1] - cap * pl.period and min(abs(x - s_r) for x in w.s) > 2.0 * cap * pl.period:
+    clear = w.s[-1] if w.end_reached else _settled(pl)
+    dense = _dense_limits(pl, st.s, min(clear, s_r + 1.5 * pl.stats.braking_distance))
+    if s_r < clear - cap * pl.period and min(abs(x - s_r) for x in w.s) > 2.0 * cap * pl.period:
         w.insert(float(pl.chain.u_of_s(np.array([s_r]))[0]), s_r, cap, "retime")
     attempts, relaxed = 0, False
     for _ in range(pl.cfg.max_repair_iterations + 2):
-        env = backward_envelope(w, plim)
+        env = backward_envelope(w, plim, clear)
         last = next((i for i in range(1, len(w)) if w.s[i] >= s_r), len(w) - 1)
         failed = None
         for jn in range(1, min(last + 3, len(w))):
