@@ -152,7 +152,21 @@ def transition_motion(st, plim, v_end: float, distance: float) -> JerkMotion | N
             rest = ruckig_motion(cap, 0.0, plim.a_max, plim.j_max, v_end, cap, distance - brake.s_end)
             if rest is not None:
                 return _then(brake, rest)
+        # a junction before the brake's end (a running brake to it): braking straight to it is
+        # taken if above the cap the speed only falls (after the rise a > 0 forces)
+        direct = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_end, st.v + max(st.a, 0.0) ** 2 / (2.0 * plim.j_max),
+                               distance)
+        if direct is not None and _only_brakes_above(direct, cap):
+            return direct
     return ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_end, cap, distance)
+
+
+def _only_brakes_above(m: JerkMotion, cap: float) -> bool:
+    """Above the cap, the speed never rises again once it falls (checked at a quarter period)."""
+    t = np.linspace(0.0, m.duration, max(int(m.duration / 2.5e-4), 2) + 1)
+    _, v, a, _ = m.evaluate(t)
+    falling = np.maximum.accumulate(a < 0.0)
+    return not np.any(falling & (v > cap) & (a > 0.0))
 
 
 def backward_envelope(w, plim, s_clear: float) -> np.ndarray:
