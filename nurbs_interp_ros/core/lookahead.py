@@ -53,13 +53,15 @@ __all__ = ["LookaheadConfig", "SampleChunk", "LookaheadStats", "LookaheadPlanner
 
 @dataclass(frozen=True)
 class LookaheadConfig:
-    """chunk_samples: samples per chunk yielded; piece_braking_distances / piece_time: a curve
+    """chunk_samples: samples per chunk yielded (the first: first_chunk_samples, if given - a
+    small first chunk is checked and handed on sooner); piece_braking_distances / piece_time: a curve
     piece is about max(this many D(V), this many seconds at V) long; max_block_time: junction-free
     stretches longer than this many seconds at V are split; max_lookahead_time: the look-ahead
     (seconds at V) beyond which a decoupling block is forced; keep_records: keep every committed
     junction and block (small: a few per second of motion) for reports and tests."""
 
     chunk_samples: int = 500
+    first_chunk_samples: int | None = None
     piece_braking_distances: float = 4.0
     piece_time: float = 1.0
     max_block_time: float = 2.0
@@ -69,6 +71,8 @@ class LookaheadConfig:
     def __post_init__(self):
         if int(self.chunk_samples) < 1:
             raise ValueError(f"chunk_samples: must be >= 1, got {self.chunk_samples!r}")
+        if self.first_chunk_samples is not None and int(self.first_chunk_samples) < 1:
+            raise ValueError(f"first_chunk_samples: must be >= 1, got {self.first_chunk_samples!r}")
         for name in ("piece_braking_distances", "piece_time", "max_block_time", "max_lookahead_time"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
@@ -236,7 +240,8 @@ class LookaheadPlanner:
 
     # -- sampling and checking ----------------------------------------------------------------------
     def _block_samples(self, i: int, v_start: float, v_end: float, clock: BlockClock):
-        """Block i's S-curve and its samples (cached: a block is sampled again only if changed)."""
+        """Block i's S-curve and its samples (cached: a block is sampled again only if changed);
+        u is filled in by :meth:`_sample`, for all new blocks in one u(s) evaluation."""
         w = self.window
         key = (w.u[i], w.u[i + 1], v_start, v_end, w.cap[i], clock.n, clock.frac)
         hit = self._cache.get(key)
@@ -245,18 +250,22 @@ class LookaheadPlanner:
             nxt = clock.advanced(prof.duration, self.period)
             k = np.arange(max(clock.first_sample, self._k_first), nxt.first_sample)
             st = prof.evaluate(np.clip(clock.tau(k, self.period), 0.0, prof.duration))
-            s = w.s[i] + st.s
-            u = self.chain.u_of_s(s) if k.size else np.zeros(0)
-            hit = self._cache[key] = (prof, nxt, k, s, st.v, st.a, st.j, u)
+            hit = self._cache[key] = [prof, nxt, k, w.s[i] + st.s, st.v, st.a, st.j, None]
         return hit
 
     def _sample(self, speeds: np.ndarray, f: int, end: bool) -> _Sampled:
         w = self.window
         parts, per_block, clocks, profiles = [], [], [w.clock], []
         for i in range(f):
-            prof, nxt, *arrays = self._block_samples(i, float(speeds[i]), float(speeds[i + 1]), clocks[-1])
-            parts.append(arrays)
-            per_block.append(arrays[0].size), clocks.append(nxt), profiles.append(prof)
+            hit = self._block_samples(i, float(speeds[i]), float(speeds[i + 1]), clocks[-1])
+            parts.append(hit)
+            per_block.append(hit[2].size), clocks.append(hit[1]), profiles.append(hit[0])
+        new = [h for h in parts if h[7] is None]
+        if new:                      # u(s) of every newly sampled block at once
+            u_new = self.chain.u_of_s(np.concatenate([h[3] for h in new]))
+            for h, u in zip(new, np.split(u_new, np.cumsum([h[3].size for h in new])[:-1])):
+                h[7] = u
+        parts = [h[2:] for h in parts]
         if end:       # the end state at the first period at or after the end of the motion
             z = np.zeros(1)
             parts.append((np.array([clocks[-1].first_sample]), np.array([w.s[-1]]), z, z, z, np.ones(1)))
@@ -393,11 +402,12 @@ class LookaheadPlanner:
 
     def __iter__(self):
         t0 = time.perf_counter()
-        size = int(self.la.chunk_samples)
+        first = self.la.first_chunk_samples
+        self._size = int(self.la.chunk_samples if first is None else first)
         if self.start is not None:
             from .retime import begin
             begin(self, self.start)
-            yield from self._ready(size, t0)
+            yield from self._ready(t0)
         while not self.finished:
             if not self._step():
                 if self.cursor.done:
@@ -409,7 +419,7 @@ class LookaheadPlanner:
                     self.stats.forced_decouplings += 1
                     continue
                 self._extend()
-            yield from self._ready(size, t0)
+            yield from self._ready(t0)
         if self._out_n:
             yield self._emit(self._out_n, True, t0)
         self.stats.plan_time_s = time.perf_counter() - t0
@@ -420,9 +430,11 @@ class LookaheadPlanner:
         self.end_state = PathState(k=k_end, u=self.u_end, s=float(s_end), v=float(v_end), a=float(self._prev[3]),
                                    j=float(self._prev[4]))
 
-    def _ready(self, size: int, t0: float):
-        while self._out_n > size or (self._out_n == size and not self.finished):
-            yield self._emit(size, False, t0)
+    def _ready(self, t0: float):
+        """The chunks that are full (the first may be shorter: first_chunk_samples)."""
+        while self._out_n > self._size or (self._out_n == self._size and not self.finished):
+            yield self._emit(self._size, False, t0)
+            self._size = int(self.la.chunk_samples)
 
     def _emit(self, n: int, last: bool, t0: float) -> SampleChunk:
         chunk = self._chunk(n, last)
