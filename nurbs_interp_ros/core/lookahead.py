@@ -31,7 +31,6 @@ number of samples; between the samples they differ by that stretch (< one period
 """
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass, field
 from types import SimpleNamespace
@@ -40,7 +39,7 @@ import numpy as np
 
 from .curve_pieces import CurveCursor, PieceChain
 from .lookahead_window import SAME_U, BlockClock, JunctionWindow, braking_distance
-from .path_state import PathState, check_feed_scale
+from .path_state import PathState, capped_limits
 from .interpolation import profile_limits
 from .plan import Block, Junction, PlannerConfig, PlanningError, Samples, _mm_to_units, curve_from_document
 from .repair import REPAIR_ABS_FLOOR, REPAIR_DETECT_TOLERANCE, JunctionList, allowed_speed, repair_junctions
@@ -173,19 +172,13 @@ class LookaheadPlanner:
 
     def __init__(self, doc, config: PlannerConfig | None = None, lookahead: LookaheadConfig | None = None, *,
                  start: PathState | None = None, feed_scale: float = 1.0):
-        self.feed_scale = check_feed_scale(feed_scale)
-        if start is not None and not isinstance(start, PathState):
-            raise ValueError(f"start: must be a PathState or None, got {type(start).__name__}")
+        self.feed_scale, self.limits = capped_limits(doc.limits, feed_scale, start)
         self.cfg = config or PlannerConfig()
         if self.cfg.method != "corrected":
             raise ValueError(f"method: the look-ahead planner implements 'corrected', got {self.cfg.method!r}")
         self.la = lookahead or LookaheadConfig()
         self.start, self.held, self.end_state = start, False, None
-        scaled = self.feed_scale not in (0.0, 1.0)
         self.doc = doc
-        self.limits = dataclasses.replace(doc.limits, feedrate=self.feed_scale * doc.limits.feedrate) if scaled else doc.limits
-        if start is None and self.feed_scale == 0.0:
-            raise ValueError("feed_scale: 0 (a hold) needs a start state")
         self.curve = curve_from_document(doc)
         self.plim = profile_limits(self.limits)
         self.period = self.limits.period

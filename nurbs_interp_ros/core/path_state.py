@@ -7,10 +7,11 @@ document's feedrate; 0 (or below MIN_FEED_SCALE) is a hold (a jerk-limited stop 
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
-__all__ = ["PathState", "MIN_FEED_SCALE", "REST_TOLERANCE", "check_feed_scale", "state_of_chunk"]
+__all__ = ["PathState", "MIN_FEED_SCALE", "REST_TOLERANCE", "capped_limits", "check_feed_scale", "state_of_chunk"]
 
 # A feed scale below this is a hold (0): a feed of a thousandth would only crawl (and a cap of ~0
 # makes the plan's blocks and samples unbounded).
@@ -71,3 +72,17 @@ def state_of_chunk(chunk, i: int) -> PathState:
     """Sample i of a :class:`~nurbs_interp_ros.core.lookahead.SampleChunk` as a PathState."""
     return PathState(k=chunk.k0 + int(i), u=float(chunk.u[i]), s=float(chunk.s[i]), v=max(float(chunk.v[i]), 0.0),
                      a=float(chunk.a[i]), j=float(chunk.j[i]))
+
+
+def capped_limits(limits, feed_scale, start) -> tuple:
+    """(feed scale, the plan's limits): the document's with feedrate = feed_scale x its feedrate (the
+    same object at 1.0 and at a hold); ValueError for a bad feed_scale, a start that is not a
+    PathState, or a hold without a start state."""
+    scale = check_feed_scale(feed_scale)
+    if start is not None and not isinstance(start, PathState):
+        raise ValueError(f"start: must be a PathState or None, got {type(start).__name__}")
+    if start is None and scale == 0.0:
+        raise ValueError("feed_scale: 0 (a hold) needs a start state")
+    if scale in (0.0, 1.0):
+        return scale, limits
+    return scale, dataclasses.replace(limits, feedrate=scale * limits.feedrate)

@@ -147,26 +147,27 @@ def transition_motion(st, plim, v_end: float, distance: float) -> JerkMotion | N
     position-interface motion from there."""
     cap = plim.v_max
     if st.v + max(st.a, 0.0) ** 2 / (2.0 * plim.j_max) > cap:
-        brake = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, cap, 2.0 * max(st.v, cap) + 1.0)
-        if brake is not None and brake.s_end < distance:
-            rest = ruckig_motion(cap, 0.0, plim.a_max, plim.j_max, v_end, cap, distance - brake.s_end)
-            if rest is not None:
-                return _then(brake, rest)
+        first = None
+        for v_b in (cap, v_end):          # brake at once to the cap (else to v_end), then on to the junction
+            brake = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_b, 2.0 * max(st.v, cap) + 1.0)
+            first = first or brake
+            if brake is not None and brake.s_end < distance:
+                rest = ruckig_motion(v_b, 0.0, plim.a_max, plim.j_max, v_end, cap, distance - brake.s_end)
+                if rest is not None:
+                    return _then(brake, rest)
         # a junction before the brake's end (a running brake to it): braking straight to it is
-        # taken if above the cap the speed only falls (after the rise a > 0 forces)
+        # taken if it is never faster than the brake to the cap
         direct = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_end, st.v + max(st.a, 0.0) ** 2 / (2.0 * plim.j_max),
                                distance)
-        if direct is not None and _only_brakes_above(direct, cap):
+        if direct is not None and first is not None and _never_faster(direct, first, cap):
             return direct
     return ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_end, cap, distance)
 
 
-def _only_brakes_above(m: JerkMotion, cap: float) -> bool:
-    """Above the cap, the speed never rises again once it falls (checked at a quarter period)."""
+def _never_faster(m: JerkMotion, brake: JerkMotion, cap: float) -> bool:
+    """m's speed <= max(the brake's, cap) at every 0.25 ms (the brake: time-optimal to the cap)."""
     t = np.linspace(0.0, m.duration, max(int(m.duration / 2.5e-4), 2) + 1)
-    _, v, a, _ = m.evaluate(t)
-    falling = np.maximum.accumulate(a < 0.0)
-    return not np.any(falling & (v > cap) & (a > 0.0))
+    return bool(np.all(m.evaluate(t)[1] <= np.maximum(brake.evaluate(t)[1], cap) * (1.0 + 1e-9)))
 
 
 def backward_envelope(w, plim, s_clear: float) -> np.ndarray:
