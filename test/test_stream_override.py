@@ -99,8 +99,9 @@ def test_override_steps_mid_curve_keep_every_limit_and_the_exact_end(robot, butt
     job, rows = stream(butterfly_doc, robot, {800: 0.5, 1800: 1.5, 2600: 0.2, 3400: 1.0})
     u, s, v = check_rows(butterfly_doc, robot, rows, [1.5])
     sc = butterfly_doc.length_scale_to_m * butterfly_doc.limits.feedrate
-    # the speed follows the override: after each change (and its transition) below the new cap
-    assert np.max(v[900:1800]) <= 0.5 * sc * TOL and np.max(v[2800:3400]) <= 0.2 * sc * TOL
+    # the speed follows the override: after each change and its transition (a jerk-limited
+    # change of at most 0.1 m/s: 2 sqrt(dv / J) + dv / A < 0.3 s here) below the new cap
+    assert np.max(v[820 + 300:1800]) <= 0.5 * sc * TOL and np.max(v[2620 + 300:3400]) <= 0.2 * sc * TOL
     assert job.retimings == 4
 
 

@@ -1,0 +1,197 @@
+"""What runs in the planning process of ros.stream_worker: one job after another, each a
+robot.stream_job.StreamJob whose chunks go to the node as it takes them (``credit`` chunks
+ahead), re-timed when the node asks (feed override, hold, resume), with its problems sent back as
+the same kind of exception (or its fields). Messages carry the job's number."""
+from __future__ import annotations
+
+import pickle
+import time
+import traceback
+
+__all__ = ["serve"]
+
+def _pack(chunk) -> dict:
+    sm = chunk.samples
+    return {"k0": chunk.k0, "t": chunk.t, "q": chunk.q, "targets": chunk.targets, "last": chunk.last,
+            "u": sm.u, "s": sm.s, "v": sm.v, "a": sm.a, "j": sm.j, "gen": chunk.gen, "held": chunk.held}
+
+
+def _problem(exc: BaseException):
+    """The exception as it can cross the pipe: itself if it pickles, else its PlanRejected fields."""
+    try:
+        back = pickle.loads(pickle.dumps(exc))
+        if type(back) is type(exc) and str(back) == str(exc):
+            return ("object", exc)
+    except Exception:  # noqa: BLE001 - not picklable: sent as fields
+        pass
+    fields = {k: getattr(exc, k) for k in ("index", "time", "joint", "reason", "value", "limit")
+              if hasattr(exc, k)}
+    return ("fields", type(exc).__name__, str(exc), fields)
+
+
+class _Models:
+    """The robot model and IK per robot configuration, built once in the server."""
+
+    def __init__(self):
+        self._built: dict[bytes, tuple] = {}
+
+    def get(self, robot_cfg):
+        from nurbs_interp_ros.robot.ik import PenIk
+        from nurbs_interp_ros.robot.model import RobotModel
+        key = pickle.dumps(robot_cfg)
+        if key not in self._built:
+            robot = RobotModel(robot_cfg.model)
+            self._built[key] = (robot, PenIk(robot, robot_cfg.ik))
+        return self._built[key]
+
+
+def serve(conn, robot_cfg) -> None:
+    """The planning server's main loop: ("job", n, ...) messages, one job at a time; anything
+    addressed to a job no longer running is ignored. Ends when the node closes the pipe."""
+    models = _Models()
+    try:
+        if robot_cfg is not None:
+            models.get(robot_cfg)
+        conn.send(("ready",))
+        pending = None
+        while True:
+            msg = pending or conn.recv()
+            pending = None
+            if msg[0] == "job":
+                pending = _run_job(conn, models, *msg[1:])
+    except (EOFError, BrokenPipeError, KeyboardInterrupt):
+        return                                       # the node went away
+
+
+def _run_job(conn, models, n, doc, planner_cfg, robot_cfg, period: float, credit: int, feed_scale: float = 1.0):
+    """Plan job ``n`` and send its chunks; returns a next job's message that arrived meanwhile."""
+    from nurbs_interp_ros.robot.job import REJECTIONS
+    from nurbs_interp_ros.robot.stream_job import start_stream_job
+    t0, c0 = time.perf_counter(), time.process_time()
+    try:
+        try:
+            robot, ik = models.get(robot_cfg)
+            job = start_stream_job(doc, planner_cfg, robot_cfg, period=period, robot=robot, ik=ik,
+                                   feed_scale=feed_scale)
+        except REJECTIONS as exc:
+            conn.send((n, "rejected", _problem(exc)))
+            return None
+        took = {"first_chunk_s": round(time.perf_counter() - t0, 6),
+                "first_chunk_cpu_s": round(time.process_time() - c0, 6)}
+        conn.send((n, "first", _pack(job.first), job.horizon, took))
+        job._remember(job.first)
+        try:
+            return _serve_chunks(conn, n, job, credit, ik)
+        except REJECTIONS as exc:
+            conn.send((n, "problem", _problem(exc)))
+    except (EOFError, BrokenPipeError, KeyboardInterrupt):
+        raise
+    except Exception:  # noqa: BLE001 - a bug: its traceback goes to the node; the server goes on
+        conn.send((n, "error", traceback.format_exc()))
+    return None
+
+
+class _Interrupted(Exception):
+    """A message that ends the stream's current work (a re-timing, a stop, the next job)."""
+
+
+class _Inbox:
+    """Reads the node's messages during the IK (JointStream.interrupt): credit is counted at once,
+    anything else is kept for the loop and interrupts the work in progress."""
+
+    def __init__(self, conn, n: int, credit: int):
+        self.conn, self.n, self.credit, self.kept = conn, n, credit, None
+
+    def __call__(self) -> None:
+        while self.kept is None and self.conn.poll():
+            msg = self.conn.recv()
+            if msg[0] != "job" and msg[1] != self.n:
+                continue                             # for a job that has ended
+            if msg[0] == "credit":
+                self.credit += msg[2]
+                continue
+            self.kept = msg
+        if self.kept is not None:
+            raise _Interrupted()
+
+    def next(self):
+        msg, self.kept = (self.kept, None) if self.kept is not None else (self.conn.recv(), None)
+        return msg
+
+
+def _serve_chunks(conn, n, job, credit: int, ik):
+    """Send the job's chunks as the node takes them; re-time it when asked (feed override, hold,
+    resume: ("retime", n, index, feed_scale, gen)); while held, wait for the resume. A re-timing,
+    stop or next job arriving during the IK of a chunk interrupts it at once (_Inbox); if it then
+    does not re-time the job (a refused re-timing), the plan continues from the last setpoint
+    handed on, at the same feed scale and generation."""
+    inbox = _Inbox(conn, n, credit)
+    chunk, done_sent, broken = None, False, False
+    while True:
+        if chunk is None and inbox.kept is None:
+            if broken:                               # interrupted by what did not re-time it:
+                job.retime(job.last_handed_on(), job.feed_scale, job.gen, ik)   # continue as it was
+                broken = False
+            job.stream.interrupt = inbox
+            try:
+                chunk = _next_capped(conn, n, job, ik)
+            except _Interrupted:
+                chunk, broken = None, True           # the stream's generator is gone
+            finally:
+                job.stream.interrupt = None
+            if chunk is None and not broken and not job.held and not done_sent:
+                conn.send((n, "done", job.done_status()))   # a re-timing may still come: wait
+                done_sent = True
+            if chunk is not None and chunk.gen != job.gen:
+                chunk = None                         # planned before the latest re-timing
+                continue
+        if chunk is None or inbox.credit <= 0 or inbox.kept is not None or conn.poll():
+            msg = inbox.next()                       # blocks while held or out of credit
+            if msg[0] == "job":
+                return msg                           # the node moved on without a stop
+            if msg[1] != n:
+                continue                             # for a job that has ended
+            if msg[0] == "stop":
+                conn.send((n, "stopped"))
+                return None
+            if msg[0] == "credit":
+                inbox.credit += msg[2]
+            elif msg[0] == "retime":
+                _, _, i, scale, gen = msg
+                t0 = time.perf_counter()
+                try:
+                    info = job.retime(i, min(float(scale), job.cap), gen, ik)
+                except ValueError as exc:
+                    conn.send((n, "retime_refused", {"gen": gen, "index": i, "reason": str(exc)}))
+                    continue
+                chunk, done_sent, broken = None, False, False
+                info.update(requested=float(scale), plan_s=round(time.perf_counter() - t0, 6))
+                conn.send((n, "retimed", info))
+            continue
+        conn.send((n, "chunk", _pack(chunk)))
+        inbox.credit -= 1
+        chunk = None
+
+
+def _next_capped(conn, n, job, ik):
+    """The job's next chunk; a joint velocity or acceleration problem found ahead while the
+    feed scale is above 1 lowers the scale (re-timed from the last setpoint handed on, the same
+    generation: the node sees a continuation) instead of failing the job, down to 1."""
+    from nurbs_interp_ros.robot.ik import PlanRejected
+    while True:
+        try:
+            return job.next_chunk()
+        except PlanRejected as exc:
+            joint_rate = "velocity" in exc.reason or "acceleration" in exc.reason
+            if not joint_rate or job.feed_scale <= 1.0:
+                raise
+            scale = max(1.0, job.feed_scale * CAP_STEP)
+            i = job.last_handed_on()
+            job.cap = scale
+            info = job.retime(i, scale, job.gen, ik)
+            info.update(reason=f"{exc.reason} ({exc.joint}, {exc.value:.4g} > {exc.limit:.4g}) at setpoint {exc.index}")
+            conn.send((n, "capped", info))
+
+
+# The feed scale is lowered by this factor per joint velocity / acceleration problem found ahead.
+CAP_STEP = 0.9
