@@ -152,3 +152,26 @@ def test_an_override_at_the_end_and_bad_values_refused_the_job_goes_on(system):
     assert len(refused) >= 3 and all("feed_override" in r["reason"] for r in refused[:3]), refused
     assert ">= 0" in refused[0]["reason"] and "NaN" in refused[1]["reason"] and "override.max" in refused[2]["reason"]
     override(col, 1.0)
+
+
+def test_a_hold_in_the_approach_holds_in_joint_space_then_resumes(system):
+    col = system[0]
+    s0, k0, f0 = start(col, "hold-approach")
+    time.sleep(0.15)                           # in the 0.59 s approach
+    hold(col, True)
+    held = col.wait_status("hold-approach", ("held",), s0, 10)
+    time.sleep(0.4)
+    with col.lock:
+        n_feed = len(col.feed) - f0
+        at_rest = [q for _, q in col.setpoints[-300:]]
+    assert n_feed == 0 and held["approach"]                 # the curve has not begun
+    assert np.ptp(np.array(at_rest), axis=0).max() == 0.0   # at rest in joint space
+    hold(col, False)
+    end, statuses, feed = finish(col, "hold-approach", s0, k0, f0)
+    states = [s["state"] for s in statuses]
+    assert states.index("holding") < states.index("held") < states.index("resumed"), states
+    with col.lock:
+        q = np.array([q for _, q in col.setpoints[k0:]])
+    qdd = np.diff(q, 2, axis=0) / 1e-6         # the stop, the rest and the new approach
+    from nurbs_interp_ros.robot.config import load_robot_config
+    assert np.all(np.abs(qdd) <= np.asarray(load_robot_config().limits.acceleration) * 1.01)

@@ -34,6 +34,15 @@ def wait_rows(feed, k, timeout=30.0):
         time.sleep(0.001)
 
 
+def retime(feed, k, scale):
+    """Ask for a re-timing after k and wait until it is spliced in (the node's streamer reads
+    1 setpoint per ms and asks 20 ahead; this reader would otherwise outrun every re-timing)."""
+    assert feed.retime(k, scale) == k
+    end = time.monotonic() + 30
+    while feed._pending is not None and feed.trouble is None and time.monotonic() < end:
+        time.sleep(0.0005)
+
+
 def stream(doc, robot, actions, feed_scale=1.0, hold_rows=300, limit=40_000):
     """Read every row; ``actions``: {curve setpoint index: feed scale} applied when the reader is
     there (re-timed after index + 20, the node's reaction); 0 holds, then resumes at the next
@@ -48,13 +57,13 @@ def stream(doc, robot, actions, feed_scale=1.0, hold_rows=300, limit=40_000):
             if k in pending:
                 scale = pending.pop(k)
                 wait_rows(feed, k + 20)
-                assert feed.retime(k + 20, scale) == k + 20
+                retime(feed, k + 20, scale)
             if feed.held and held_since is None and k >= feed.held_index:
                 held_since = k
             if held_since is not None and k - held_since == hold_rows and pending:
                 nxt = min(pending)
                 scale = pending.pop(nxt)
-                assert feed.retime(k + 20, scale) == k + 20
+                retime(feed, k + 20, scale)
                 held_since = None
             rows.append(feed.get(k))
             k += 1
@@ -131,3 +140,39 @@ def test_bad_feed_scales_are_refused_by_name(robot, butterfly_doc):
                 job.retime(10, bad)
     finally:
         job.close()
+
+
+def test_a_re_timing_that_arrives_too_late_is_asked_again_further_ahead(robot, butterfly_doc):
+    """The stream never waits for a slow re-timing: the old rows go on, and a re-timing whose first
+    chunk comes after the streamer passed its setpoint is asked for again further ahead (here
+    made late on purpose: its request is held back until the reader has passed it)."""
+    job = start_stream_job(butterfly_doc, planner_config(), CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik))
+    feed = ChunkFeed(job, start=0)
+    held_back = []
+    real = job.retime
+    job.retime = lambda *a, **kw: held_back.append((a, kw)) if not held_back else real(*a, **kw)
+    rows = []
+    try:
+        for k in range(800):
+            rows.append(feed.get(k))
+        wait_rows(feed, 1000)
+        assert feed.retime(805, 0.5) == 805
+        for k in range(800, 830):                  # past 805 before the re-timing is even planned
+            rows.append(feed.get(k))
+        a, kw = held_back[0]
+        real(*a, **kw)
+        end = time.monotonic() + 30
+        while feed._pending is not None and feed.trouble is None and time.monotonic() < end:
+            time.sleep(0.0005)
+        k = 830
+        while k < len(feed):
+            rows.append(feed.get(k))
+            k += 1
+    finally:
+        feed.close()
+        job.close()
+    assert feed.trouble is None, feed.trouble
+    assert feed.retries >= 1 and min(feed.spliced.values()) > 830
+    u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
+    first = min(feed.spliced.values())
+    assert np.max(v[first + 300:first + 800]) <= 0.5 * butterfly_doc.limits.feedrate * 1e-3 * TOL

@@ -174,10 +174,13 @@ class StreamJob:
         raise ValueError(f"setpoint {i}: not among the setpoints handed on "
                          f"({self._history[0].k0}..{self._history[-1].k0 + len(self._history[-1]) - 1})")
 
-    def retime(self, i: int, feed_scale: float, gen: int | None = None, ik: PenIk | None = None) -> dict:
+    def retime(self, i: int, feed_scale: float, gen: int | None = None, state: tuple | None = None,
+               before: tuple | None = None, ik: PenIk | None = None) -> dict:
         """Plan the motion again after setpoint ``i`` (handed on already; for a held job any
         index from the hold's end on: it waits there) with cap feed_scale x the feedrate.
-        Chunks from i + 1 carry generation ``gen`` (default: one more). Returns the state."""
+        Chunks from i + 1 carry generation ``gen`` (default: one more). ``state`` (u, s, v, a, j
+        in document units) and ``before`` (the joints at i - 1 and i) as the consumer has them
+        (default: from the chunks handed on). Returns the state."""
         from ..core.path_state import PathState, check_feed_scale
         scale = check_feed_scale(feed_scale)
         with self._cv:
@@ -185,9 +188,13 @@ class StreamJob:
             end = last.k0 + len(last) - 1
             if self._closed:
                 raise ValueError("the job is closed")
-            if i > end and not (self.held and self._rest is None):
+            if state is None and i > end and not (self.held and self._rest is None):
                 raise ValueError(f"setpoint {i}: beyond the last one handed on ({end})")
-            if i >= end:                              # at rest at the hold's end
+            if state is not None:
+                u, s, v, a, j = state
+                state = PathState(k=i, u=u, s=s, v=max(v, 0.0), a=a, j=j)
+                before = tuple(np.asarray(x, float) for x in before)
+            elif i >= end:                            # at rest at the hold's end
                 (u, s, _, _, _), q = self._sample(end)
                 state, before = PathState(k=i, u=u, s=s, v=0.0, a=0.0, j=0.0), (q, q)
             else:

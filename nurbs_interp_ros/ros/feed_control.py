@@ -41,6 +41,8 @@ class FeedControl:
             raise ValueError(f"override.reaction_setpoints: must be >= 1, got {reaction_setpoints!r}")
         self.override = self._valid(initial, "override.initial")
         self.hold = False
+        self.approach_hold = None          # a hold came in the approach (None: none in this job)
+        self.curve_start = 0
         self._lock = threading.Lock()
         self.pending: dict[int, dict] = {}       # curve index -> the re-timing waiting to be streamed
         self.reactions: list[dict] = []          # this job's re-timings, as streamed
@@ -82,6 +84,11 @@ class FeedControl:
         if job is None:
             self.status(None, "override_refused", reason=f"feed_hold {hold}: no job running")
             return
+        if self.approach_hold or (hold and self.approach_hold is None and k + self.reaction <= self.curve_start):
+            self.approach_hold = True
+            self.hold = hold                           # in the approach: joint space (in_approach)
+            self.status(job, "holding" if hold else "resumed", override=self.override, approach=True)
+            return
         if self._apply(job, feed, k, 0.0 if hold else self.override, "hold" if hold else "resume", t_msg):
             self.hold = hold
             self.status(job, "holding" if hold else "resumed", override=self.override)
@@ -91,25 +98,26 @@ class FeedControl:
             self.status(job, "override_refused", reason=f"{kind}: the running job is planned whole "
                         "(stream.windowed_above_s): it cannot be re-timed", requested=scale)
             return False
-        i = feed.retime(k + self.reaction, scale)
+        i = feed.retime(max(k + self.reaction, feed.start), scale)   # in the approach: its first
         if i is None:
             self.status(job, "override_refused", reason=f"{kind}: no setpoint ahead of the stream to "
                         "re-time after (the job is ending or stopping)", requested=scale)
             return False
         with self._lock:
-            self.pending[i + 1] = {"kind": kind, "requested": scale, "index": i, "t_msg": t_msg}
+            self.pending[feed.asked_gen] = {"kind": kind, "requested": scale, "index": i, "t_msg": t_msg}
         return True
 
     # -- the streamer and the planning process ---------------------------------------------------------
     def streamed(self, job: str, feed, i: int, feed_row) -> None:
         """The streamer published curve setpoint i: a re-timing's first one ends its reaction;
         the first held setpoint is reported ('held', u and s [m])."""
-        if i in self.pending:
+        if self.pending:                       # the first setpoint of a re-timing asked for
             with self._lock:
-                r = self.pending.pop(i, None)
-            if r is not None:
-                r["reaction_ms"] = round((time.perf_counter() - r.pop("t_msg")) * 1e3, 3)
-                self.reactions.append(r)
+                for gen in [g for g in self.pending if i in _starts(feed.spliced, g)]:
+                    r = self.pending.pop(gen)
+                    r["reaction_ms"] = round((time.perf_counter() - r.pop("t_msg")) * 1e3, 3)
+                    r["spliced_at"], r["tries"] = i - 1, max(feed.spliced) - gen + 1
+                    self.reactions.append(r)
         if self.hold and feed.held and i >= feed.held_index and not feed.announced:
             feed.announced = True
             self.status(job, "held", u=float(feed_row[0]), s=float(feed_row[1]))
@@ -126,18 +134,33 @@ class FeedControl:
         else:
             self.status(job, "override_refused", reason=info.get("reason"), index=info.get("index"))
 
-    def job_started(self, job: str, stream_job, feed) -> None:
+    def job_started(self, job: str, stream_job, feed, curve_start: int) -> None:
         """A job starts streaming (a hold is per job; the override carries over): a windowed job
         planned at another override is re-timed at its first curve setpoint."""
         with self._lock:
             self.pending.clear()
             self.reactions = []
-        self.hold = False
+        self.hold, self.approach_hold, self.curve_start = False, None, int(curve_start)
         if stream_job is None:
             return
         stream_job.listener = lambda kind, info: self.on_planning_event(job, kind, info)
         if self.override != stream_job.feed_scale:
             self._apply(job, feed, feed.start - self.reaction, self.override, "override", time.perf_counter())
+
+    def in_approach(self, job: str, seq, k: int, last, approach_qdd, q_first, node):
+        """The approach's setpoint source: ``seq``, or once a hold came in the approach an
+        ros.setpoints.ApproachHold (a joint-space stop, rest, a new approach on resume); 'held'
+        is reported at the first setpoint at rest."""
+        from .setpoints import ApproachHold, make_stop
+        if self.approach_hold and not isinstance(seq, ApproachHold) and k > 0:
+            stop = make_stop(None, None, True, 0, k, last, approach_qdd, (node.app_v, node.app_a, node.app_j), node)
+            seq = ApproachHold(stop, stop.g.p[-1] if stop.n else last[1], q_first,
+                               (node.app_v, node.app_a, node.app_j), node.robot, lambda: not self.hold)
+        if isinstance(seq, ApproachHold) and k == seq.rest_index and self.hold:
+            self.status(job, "held", u=0.0, s=0.0, approach=True, q=seq.q_rest.tolist())
+        if isinstance(seq, ApproachHold) and seq.end is not None:
+            self.approach_hold = False                 # resumed: holds on the curve from now
+        return seq
 
     def job_ended(self) -> list[dict]:
         with self._lock:
@@ -145,6 +168,12 @@ class FeedControl:
             out, self.reactions = self.reactions, []
         self.hold = False
         return out
+
+
+def _starts(spliced: dict, gen: int) -> set:
+    """The first curve setpoint of the generation asked for (or of its re-asked successors)."""
+    later = [g for g in spliced if g >= gen]
+    return {spliced[min(later)]} if later else set()
 
 
 def _plain(x):

@@ -111,7 +111,7 @@ class PlannerNode(ros.rclpy.node.Node):
         node.create_timer(float(p["diagnostics_period"]), self.publish_diagnostics)
         node.create_subscription(msg.std_msgs.msg.String, "nurbs_curve", self._on_curve, qos(depth=20))
         node.create_subscription(msg.std_msgs.msg.String, "cancel", self._on_cancel, qos(depth=20))
-        self.feed_ctl = FeedControl(self.status, self._running_feed, float(p["override.max"]),
+        self.feed_ctl = FeedControl(self.status, lambda: (self._job_id, self._feed, self._k_next), float(p["override.max"]),
                                     float(p["override.initial"]), int(p["override.reaction_setpoints"]), self.log)
         node.create_subscription(msg.std_msgs.msg.Float64, "feed_override", self.feed_ctl.on_override, qos(depth=20))
         node.create_subscription(msg.std_msgs.msg.Bool, "feed_hold", self.feed_ctl.on_hold, qos(depth=20))
@@ -277,10 +277,6 @@ class PlannerNode(ros.rclpy.node.Node):
         return plan_stream_job(job_id, doc, self.planner_cfg, self.robot_cfg, self.robot, self.ik,
                                float(self.params["stream.windowed_above_s"]), self.feed_ctl.override)
 
-    def _running_feed(self):
-        """(job id, its ChunkFeed or None, the stream index about to be published) for FeedControl."""
-        return self._job_id, self._feed, self._k_next
-
     # ------------------------------------------------------------------ streaming
     def _stream_loop(self) -> None:
         while not self._stop.is_set():
@@ -331,7 +327,7 @@ class PlannerNode(ros.rclpy.node.Node):
         n_app = len(motion)
         seq_app = approach_setpoints(motion, self.robot)
         seq_curve = ChunkFeed(sj, start=n_app) if sj else curve_setpoints(jj, start=n_app)
-        self.feed_ctl.job_started(job.id, sj, seq_curve if sj else None)
+        self.feed_ctl.job_started(job.id, sj, seq_curve if sj else None, n_app)
         self._job_id, self._feed, self._k_next = job.id, (seq_curve if sj else None), 0
         from nurbs_interp_ros.robot.curve import to_base
         curve = sj.curve if sj is not None else jj.plan.curve      # the job's own NurbsCurve
@@ -365,8 +361,11 @@ class PlannerNode(ros.rclpy.node.Node):
             if failure is not None:            # the drive stops the arm: stream no more
                 detected_ns = time.time_ns()
                 break
-            if seq is seq_app and k >= len(seq_app):
-                seq = seq_curve
+            if seq is seq_app:                 # a hold in the approach: a joint-space stop, then rest
+                seq = seq_app = self.feed_ctl.in_approach(job.id, seq_app, k, last, motion.qdd, q_first, self)
+                if k >= len(seq_app):
+                    seq, n_app = seq_curve, len(seq_app)
+                    seq_curve.start = n_app        # (later than planned after a hold)
             if seq is seq_curve and stop is None and ahead is None and k > 0 and sj is not None:
                 ahead = seq_curve.trouble           # a problem found ahead of the stream: stop
                 stop = self._make_stop(job, False, seq_curve, k, last, motion.qdd) if ahead else None

@@ -201,3 +201,35 @@ def make_stop(joints, table, in_approach: bool, curve_start: int, k: int, last, 
     stop = PathStop(joints, table, node.ik, node.robot_cfg.placement, k,
                     float(sm.s[i]), float(sm.v[i]), float(sm.a[i]), q)
     return stop if stop.fits() else None
+
+
+class ApproachHold:
+    """A feed hold during the approach: the jerk-limited joint-space stop from setpoint k - 1
+    (``stop``, a JointStop), then the arm waits at rest (the last stop setpoint repeats) until
+    ``resumed()``; then a new approach from there to the curve's first setpoint ``q_first``.
+    ``rest_index``: the first held setpoint; ``end``: the stream index after the new approach
+    (None while held): the curve starts there."""
+
+    def __init__(self, stop, q_rest: np.ndarray, q_first: np.ndarray, approach_limits, robot, resumed):
+        self.stop, self.q_first, self.limits, self.robot, self.resumed = stop, q_first, approach_limits, robot, resumed
+        self.q_rest = np.array(q_rest, float)
+        self.rest_index = len(stop)
+        self.pen = robot.pen_positions(self.q_rest[None])[0]
+        self.again, self.k_again, self.end = None, None, None
+
+    def __len__(self):
+        return self.end if self.end is not None else 1 << 62
+
+    def get(self, k):
+        if k < self.rest_index:
+            return self.stop.get(k)
+        if self.again is None and self.resumed():
+            self.again = approach_setpoints(approach(self.q_rest, self.q_first, *self.limits), self.robot)
+            self.k_again = k
+            self.end = k + max(len(self.again.q), 1)    # (held at the curve's start: one more held)
+        if self.again is None or k < self.k_again:
+            return self.q_rest, np.zeros_like(self.q_rest), self.pen, None
+        i = k - self.k_again
+        if i >= len(self.again.q):
+            return self.q_rest, np.zeros_like(self.q_rest), self.pen, None
+        return self.again.q[i], self.again.qd[i], self.again.pen[i], None

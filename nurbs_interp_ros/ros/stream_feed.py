@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import collections
 import threading
+import time
 
 import numpy as np
 
@@ -58,7 +59,13 @@ class ChunkFeed:
         self._read = -1           # the latest curve setpoint the streamer asked for
         self._tail = None         # the latest chunk's last row, waiting for its successor's first q
         self._q_before = None     # the last setpoint of the latest chunk
-        self._gen = 0             # the plan's generation (one more per re-timing)
+        self._gen = 0             # the plan's generation streamed (one more per re-timing)
+        self._gen_asked = 0       # the latest generation asked for
+        self._pending = None      # the re-timing asked for, until its first chunk is spliced in
+        self.spliced: dict[int, int] = {}   # generation -> its first curve setpoint index
+        self.retries = 0          # re-timings asked for again because the first came too late
+        if hasattr(job, "refused_hook"):
+            job.refused_hook = self._retime_refused
         self.held = False         # the plan ended at rest on the path (a feed hold): rows repeat
         self.held_row = None      # (q, pen, feed row) of the held setpoint
         self.held_index = None    # its curve setpoint index (where the stop came to rest)
@@ -115,14 +122,20 @@ class ChunkFeed:
         try:
             for chunk in self.job.chunks(until_done=False):
                 gen = getattr(chunk, "gen", 0)
+                ask, out = None, None
                 with self._cv:                   # rows and the tail of the current generation only
-                    if gen != self._gen:
-                        continue                 # a chunk planned before the latest re-timing
-                    out = [] if self._tail is None else [self._tail_row(self._tail, chunk.q[0])]
-                    rows, self._tail = self._rows_of(chunk)
-                    out.append(rows)
-                    if chunk.last:
-                        out.append(self._tail_row(self._tail, None))
+                    if self._pending is not None and gen == self._pending["gen"]:
+                        ask = self._splice(chunk)           # the re-timing asked for: in, or again
+                    if gen == self._gen:                    # (else planned before a re-timing, or late)
+                        out = [] if self._tail is None else [self._tail_row(self._tail, chunk.q[0])]
+                        rows, self._tail = self._rows_of(chunk)
+                        out.append(rows)
+                        if chunk.last:
+                            out.append(self._tail_row(self._tail, None))
+                if ask is not None:
+                    self.job.retime(*ask)
+                if out is None:
+                    continue
                 for rows in out:
                     if not self._push(rows, gen):
                         return
@@ -194,24 +207,72 @@ class ChunkFeed:
 
     def retime(self, k: int, feed_scale: float):
         """Plan the rest again after stream index ``k`` (a setpoint not streamed yet, or for a
-        held job any index: it waits there) with the new feed scale; rows after k are dropped
-        and the re-timed ones follow (the streamer waits for them at k + 1). Returns the curve
-        setpoint index re-timed after, or None if k is not in the rows known (nothing sent)."""
+        held job any index: it waits there) with the new feed scale. The rows after k stay until
+        the re-timed ones arrive; if the streamer has passed k by then, the re-timing is asked
+        for again further ahead (by 1.5 x what it took, at least twice as far) within the rows it
+        still has, so the stream does not wait for a slow re-timing. Returns the curve setpoint index re-timed
+        after, or None if k is not in the rows known (nothing sent)."""
         i = k - self.start
         with self._cv:
-            if self.trouble or self._closed or i <= self._read and not self.held:
+            if self.trouble or self._closed or self._pending is not None:
                 return None
             if self.held:
                 if i < self._ready or i <= self._read:
                     return None
+            elif not (self._read < i < self._ready):
+                return None
+            ask = self._ask(i, float(feed_scale), max(i - self._read, 1))
+        self.job.retime(*ask)
+        return i
+
+    def _ask(self, i: int, scale: float, lead: int) -> tuple:
+        """(under the lock) The re-timing after row i: the next generation, the state there."""
+        self._gen_asked += 1
+        if self.held and i >= self._ready:
+            q, _, f = self.held_row
+            before = (q, q)
+            state = (float(f[0]), float(f[1]) / self.job.scale, 0.0, 0.0, 0.0)
+        else:
+            q_i, _, _, f = self._row(i)
+            before = (self._row(i - 1)[0] if i > 0 else q_i, q_i)
+            sc = self.job.scale
+            state = (float(f[0]), float(f[1]) / sc, max(float(f[2]) / sc, 0.0), float(f[3]) / sc, float(f[4]) / sc)
+        self._pending = {"gen": self._gen_asked, "i": i, "scale": scale, "lead": lead, "tries": 1,
+                         "t": time.monotonic()}
+        return i, scale, self._gen_asked, state, before
+
+    def _retime_refused(self, info: dict) -> None:
+        """The planning process refused the re-timing asked for: the plan goes on as it was."""
+        with self._cv:
+            if self._pending is not None and self._pending["gen"] == info.get("gen"):
+                self._pending = None
+
+    @property
+    def asked_gen(self) -> int:
+        """The generation of the latest re-timing asked for."""
+        return self._gen_asked
+
+    def _row(self, i: int):
+        for k0, q, qd, pen, feed in self._rows:
+            if k0 <= i < k0 + len(q):
+                j = i - k0
+                return q[j], qd[j], pen[j], feed[j]
+        raise IndexError(i)
+
+    def _splice(self, chunk):
+        """(under the lock) The first chunk of the generation asked for: spliced in after row i if
+        the streamer has not read past i; else None and the re-timing is asked for again."""
+        p = self._pending
+        i = p["i"]
+        if self._read <= i:
+            if self.held:                             # the held setpoint up to i, then the new plan
                 q, pen, feed = self.held_row
                 first = max(self._ready, self._read + 1)
-                n = i - first + 1                     # the held setpoint up to k, then the new plan
-                self._rows.append((first, np.repeat(q[None, :], n, 0), np.zeros((n, q.size)),
-                                   np.repeat(pen[None, :], n, 0), np.repeat(feed[None, :], n, 0)))
+                n = i - first + 1
+                if n > 0:
+                    self._rows.append((first, np.repeat(q[None, :], n, 0), np.zeros((n, q.size)),
+                                       np.repeat(pen[None, :], n, 0), np.repeat(feed[None, :], n, 0)))
                 self.held, self.held_row, self.held_index = False, None, None
-            elif i >= self._ready:
-                return None
             else:                                      # drop the rows after i
                 while self._rows and self._rows[-1][0] > i:
                     self._rows.pop()
@@ -220,14 +281,28 @@ class ChunkFeed:
                     m = i - k0 + 1
                     self._rows[-1] = (k0, q[:m], qd[:m], pen[:m], feed[:m])
             self._ready = i + 1
-            self.done = False                          # re-opened: the re-timed rows follow
+            self.done = False
             self._q_before = self._rows[-1][1][-1].copy()
             self._tail = None
-            self._gen += 1
-            gen = self._gen
-            self._cv.notify_all()
-        self.job.retime(i, feed_scale, gen)
-        return i
+            self._gen = p["gen"]
+            self.spliced[p["gen"]] = i + 1
+            self._pending = None
+            return None
+        # too late: again, further ahead - by what this one took (1 setpoint per ms), with margin
+        lead = max(2 * p["lead"], int(1.5e3 * (time.monotonic() - p["t"])) + p["lead"])
+        j = self._read + lead
+        if self.held or j >= self._ready:
+            j = self._read + 1 if self.held else min(j, self._ready - 1)
+        if j <= self._read:
+            self.error = RuntimeError(f"re-timing: the stream reached setpoint {self._read} before a re-timed "
+                                      f"plan arrived ({p['tries']} tries; no rows left to re-time after)")
+            self._pending = None
+            return None
+        tries = p["tries"] + 1
+        ask = self._ask(j, p["scale"], lead)
+        self._pending["tries"] = tries
+        self.retries += 1
+        return ask
 
     def last_available_u(self) -> float:
         """u of the last setpoint handed over by the check (the checked path reaches beyond it)."""

@@ -121,7 +121,7 @@ class _Inbox:
 
 def _serve_chunks(conn, n, job, credit: int, ik):
     """Send the job's chunks as the node takes them; re-time it when asked (feed override, hold,
-    resume: ("retime", n, index, feed_scale, gen)); while held, wait for the resume. A re-timing,
+    resume: ("retime", n, index, feed_scale, gen, state, before)); while held, wait for the resume. A re-timing,
     stop or next job arriving during the IK of a chunk interrupts it at once (_Inbox); if it then
     does not re-time the job (a refused re-timing), the plan continues from the last setpoint
     handed on, at the same feed scale and generation."""
@@ -130,7 +130,7 @@ def _serve_chunks(conn, n, job, credit: int, ik):
     while True:
         if chunk is None and inbox.kept is None:
             if broken:                               # interrupted by what did not re-time it:
-                job.retime(job.last_handed_on(), job.feed_scale, job.gen, ik)   # continue as it was
+                job.retime(job.last_handed_on(), job.feed_scale, job.gen, ik=ik)   # continue as it was
                 broken = False
             job.stream.interrupt = inbox
             try:
@@ -157,10 +157,10 @@ def _serve_chunks(conn, n, job, credit: int, ik):
             if msg[0] == "credit":
                 inbox.credit += msg[2]
             elif msg[0] == "retime":
-                _, _, i, scale, gen = msg
+                _, _, i, scale, gen, state, before = msg
                 t0 = time.perf_counter()
                 try:
-                    info = job.retime(i, min(float(scale), job.cap), gen, ik)
+                    info = job.retime(i, min(float(scale), job.cap), gen, state, before, ik=ik)
                 except ValueError as exc:
                     conn.send((n, "retime_refused", {"gen": gen, "index": i, "reason": str(exc)}))
                     continue
@@ -188,7 +188,7 @@ def _next_capped(conn, n, job, ik):
             scale = max(1.0, job.feed_scale * CAP_STEP)
             i = job.last_handed_on()
             job.cap = scale
-            info = job.retime(i, scale, job.gen, ik)
+            info = job.retime(i, scale, job.gen, ik=ik)
             info.update(reason=f"{exc.reason} ({exc.joint}, {exc.value:.4g} > {exc.limit:.4g}) at setpoint {exc.index}")
             conn.send((n, "capped", info))
 

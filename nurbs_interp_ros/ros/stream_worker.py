@@ -160,6 +160,7 @@ class RemoteStreamJob:
         self._ended = False
         self.listener = listener        # called (kind, info) on "retimed", "retime_refused", "capped"
         self.feed_scale = float(feed_scale)   # the feed override it was planned with
+        self.refused_hook = None        # ros.stream_feed: a refused re-timing (the plan goes on)
         self._read_lock = threading.RLock()
         self._server = _take_server(robot_cfg)
         self.number = next(_NUMBERS)
@@ -221,6 +222,8 @@ class RemoteStreamJob:
             elif msg[0] == "stopped":
                 return
             elif msg[0] in ("retimed", "retime_refused", "capped"):
+                if msg[0] == "retime_refused" and self.refused_hook is not None:
+                    self.refused_hook(msg[1])
                 if self.listener is not None:
                     self.listener(msg[0], msg[1])
             elif msg[0] == "problem":
@@ -228,10 +231,12 @@ class RemoteStreamJob:
             else:
                 raise RuntimeError(f"windowed planner process failed:\n{msg[1]}")
 
-    def retime(self, i: int, feed_scale: float, gen: int) -> None:
-        """Ask the planning process to plan the rest again after curve setpoint ``i`` (see
-        robot.stream_job.StreamJob.retime); its chunks carry ``gen``."""
-        self._server.send(("retime", self.number, int(i), float(feed_scale), int(gen)))
+    def retime(self, i: int, feed_scale: float, gen: int, state: tuple, before: tuple) -> None:
+        """Ask the planning process to plan the rest again after curve setpoint ``i`` from
+        ``state`` (u, s, v, a, j) with the joints ``before`` (at i - 1 and i), see
+        robot.stream_job.StreamJob.retime; its chunks carry ``gen``."""
+        self._server.send(("retime", self.number, int(i), float(feed_scale), int(gen), tuple(state),
+                           tuple(before)))
 
     def accepted_status(self) -> dict:
         return {"windowed": True, "horizon_setpoints": self.horizon.setpoints,
