@@ -7,10 +7,11 @@ without DDS. At fixed curve setpoints of the butterfly a re-timing is asked for 
 
 * ``reply_ms``: request -> the planning process confirms the new plan ('retimed'), with its
   ``plan_ms`` (the core re-timing alone);
-* ``rows_ms``: request -> the first re-timed row is available (the reader needs it after 20 ms);
+* ``rows_ms``: request -> the re-timed rows are spliced in (needed within 20 ms; if later, the
+  re-timing is asked for again further ahead: ``tries``, ``spliced_after``; the reader never
+  waits);
 * ``reaction_ms``: request -> the first re-timed row read (published) by the 1 kHz reader: the
-  message-to-first-changed-setpoint time (20 ms by construction when the rows come in time;
-  more when the reader has to wait for them: ``stall_ms``).
+  message-to-first-changed-setpoint time.
 """
 from __future__ import annotations
 
@@ -20,6 +21,11 @@ __all__ = ["bench_reaction"]
 
 CHANGES = ((900, 0.5), (1700, 1.5), (2400, 0.2), (3000, 1.0), (3600, 0.0), (None, 1.0))
 REACTION = 20
+
+
+def _first_of(feed, gen: int):
+    later = [g for g in feed.spliced if g >= gen]
+    return feed.spliced[min(later)] if later else None
 
 
 def _run(doc, planner_cfg, robot_cfg) -> list[dict]:
@@ -39,25 +45,30 @@ def _run(doc, planner_cfg, robot_cfg) -> list[dict]:
                 _, scale = todo.pop(0)
                 t_req = time.perf_counter()
                 i = feed.retime(k + REACTION, scale)
-                waiting = {"scale": scale, "index": i, "t": t_req, "n_events": len(events), "rows": None}
-            if waiting is not None and waiting["rows"] is None and feed.available(waiting["index"] + 1):
+                if i is not None:
+                    waiting = {"scale": scale, "index": i, "t": t_req, "gen": feed.asked_gen,
+                               "n_events": len(events), "rows": None}
+            first = None if waiting is None else _first_of(feed, waiting["gen"])
+            if first is not None and waiting["rows"] is None:
                 waiting["rows"] = time.perf_counter()
             feed.get(k)
             t_next = max(t_next + 1e-3, time.perf_counter() - 0.05)
             while time.perf_counter() < t_next:
                 pass
-            if waiting is not None and k == waiting["index"] + 1:
+            if first is not None and k >= first:
                 t = time.perf_counter()
                 ev = [e for e in events[waiting["n_events"]:] if e[1] == "retimed"]
                 w = waiting
-                rows.append({"feed_scale": w["scale"], "index": w["index"],
+                rows.append({"feed_scale": w["scale"], "asked_after": w["index"], "spliced_after": first - 1,
+                             "tries": max(feed.spliced) - w["gen"] + 1,
                              "reply_ms": 1e3 * (ev[0][0] - w["t"]) if ev else float("nan"),
                              "plan_ms": 1e3 * ev[0][2].get("plan_s", float("nan")) if ev else float("nan"),
-                             "rows_ms": 1e3 * ((w["rows"] or t) - w["t"]),
-                             "reaction_ms": 1e3 * (t - w["t"]),
-                             "stall_ms": max(0.0, 1e3 * (t - w["t"]) - REACTION)})
+                             "rows_ms": 1e3 * (w["rows"] - w["t"]),
+                             "reaction_ms": 1e3 * (t - w["t"])})
                 waiting = None
             k += 1
+        if feed.trouble is not None:
+            raise RuntimeError(f"reaction bench: the stream failed at curve setpoint {k}: {feed.trouble}")
     finally:
         feed.close()
     return rows

@@ -98,7 +98,8 @@ class FeedControl:
             self.status(job, "override_refused", reason=f"{kind}: the running job is planned whole "
                         "(stream.windowed_above_s): it cannot be re-timed", requested=scale)
             return False
-        i = feed.retime(max(k + self.reaction, feed.start), scale)   # in the approach: its first
+        # in the approach: at its first setpoint; later as soon as re-timings of this kind come
+        i = feed.retime(max(k + feed.lead(scale, self.reaction), feed.start), scale)
         if i is None:
             self.status(job, "override_refused", reason=f"{kind}: no setpoint ahead of the stream to "
                         "re-time after (the job is ending or stopping)", requested=scale)

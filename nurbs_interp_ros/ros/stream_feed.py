@@ -51,7 +51,11 @@ class LocalTable:
 class ChunkFeed:
     """See the module docstring; ``start``: the stream index of the curve's first setpoint."""
 
-    def __init__(self, job, start: int, max_ahead: int = 1000, wait_s: float = 0.5):
+    # Seen re-timing latencies [s] (request -> first re-timed chunk here), per kind: no faster
+    # than the running plan, or faster; shared by the feeds of a process (its jobs one by one).
+    latency_s = {"slower": None, "faster": None}
+
+    def __init__(self, job, start: int, max_ahead: int = 2000, wait_s: float = 0.5):
         self.job, self.start, self.max_ahead, self.wait_s = job, int(start), int(max_ahead), wait_s
         self._cv = threading.Condition()
         self._rows: collections.deque = collections.deque()     # (k0, q, qd, pen, feed)
@@ -64,6 +68,7 @@ class ChunkFeed:
         self._pending = None      # the re-timing asked for, until its first chunk is spliced in
         self.spliced: dict[int, int] = {}   # generation -> its first curve setpoint index
         self.retries = 0          # re-timings asked for again because the first came too late
+        self.scale_streamed = float(getattr(job, "feed_scale", 1.0))   # the feed scale streamed
         if hasattr(job, "refused_hook"):
             job.refused_hook = self._retime_refused
         self.held = False         # the plan ended at rest on the path (a feed hold): rows repeat
@@ -209,7 +214,7 @@ class ChunkFeed:
         """Plan the rest again after stream index ``k`` (a setpoint not streamed yet, or for a
         held job any index: it waits there) with the new feed scale. The rows after k stay until
         the re-timed ones arrive; if the streamer has passed k by then, the re-timing is asked
-        for again further ahead (by 1.5 x what it took, at least twice as far) within the rows it
+        for again further ahead (by 3 x what it took, at least twice as far) within the rows it
         still has, so the stream does not wait for a slow re-timing. Returns the curve setpoint index re-timed
         after, or None if k is not in the rows known (nothing sent)."""
         i = k - self.start
@@ -238,7 +243,7 @@ class ChunkFeed:
             sc = self.job.scale
             state = (float(f[0]), float(f[1]) / sc, max(float(f[2]) / sc, 0.0), float(f[3]) / sc, float(f[4]) / sc)
         self._pending = {"gen": self._gen_asked, "i": i, "scale": scale, "lead": lead, "tries": 1,
-                         "t": time.monotonic()}
+                         "t": time.monotonic(), "kind": self._kind(scale)}
         return i, scale, self._gen_asked, state, before
 
     def _retime_refused(self, info: dict) -> None:
@@ -246,6 +251,17 @@ class ChunkFeed:
         with self._cv:
             if self._pending is not None and self._pending["gen"] == info.get("gen"):
                 self._pending = None
+
+    def _kind(self, scale: float) -> str:
+        return "faster" if scale > self.scale_streamed else "slower"
+
+    def lead(self, scale: float, minimum: int) -> int:
+        """Setpoints ahead of the stream to re-time after, for a change to ``scale``: ``minimum``,
+        or more where re-timings of that kind were seen to take longer (1.3 x, at 1 per ms)."""
+        seen = self.latency_s[self._kind(scale)]
+        if self.held or seen is None:                  # held: the held setpoint waits as long as needed
+            return int(minimum)
+        return max(int(minimum), int(1.3e3 * seen) + 1)
 
     @property
     def asked_gen(self) -> int:
@@ -284,12 +300,14 @@ class ChunkFeed:
             self.done = False
             self._q_before = self._rows[-1][1][-1].copy()
             self._tail = None
-            self._gen = p["gen"]
+            self._gen, self.scale_streamed = p["gen"], p["scale"]
             self.spliced[p["gen"]] = i + 1
             self._pending = None
+            seen, old = time.monotonic() - p["t"], self.latency_s[p["kind"]]
+            self.latency_s[p["kind"]] = seen if old is None else max(seen, 0.7 * old + 0.3 * seen)
             return None
-        # too late: again, further ahead - by what this one took (1 setpoint per ms), with margin
-        lead = max(2 * p["lead"], int(1.5e3 * (time.monotonic() - p["t"])) + p["lead"])
+        # too late: again, further ahead - by 3 x what this one took (1 setpoint per ms)
+        lead = max(2 * p["lead"], int(3e3 * (time.monotonic() - p["t"])) + p["lead"])
         j = self._read + lead
         if self.held or j >= self._ready:
             j = self._read + 1 if self.held else min(j, self._ready - 1)
