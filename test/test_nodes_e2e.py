@@ -14,6 +14,7 @@ import contextlib
 import json
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -102,6 +103,16 @@ class Collector:
         self.ros.rclpy.try_shutdown()
 
 
+def _log(logs) -> str:
+    """The nodes' logs so far (for a failure message)."""
+    out = []
+    for name, f in logs.items():
+        f.flush()
+        f.seek(0)
+        out.append(f"--- {name}\n{f.read()[-20000:]}")
+    return "\n".join(out)
+
+
 def _audit(pids):
     for pid in pids:
         socks = udp_sockets(pid)
@@ -118,7 +129,7 @@ def running_system(planner_args=()):
     dom = test_domain_id()
     env = loopback_env(dom)
     before = multicast_groups()
-    procs, col = [], None
+    procs, col, logs = [], None, {}
     try:
         for mod, cfg, extra in (
                 ("sim_node", "sim.yaml", ["-p", f"jitter_buffer:={JITTER_BUFFER}"]),
@@ -126,16 +137,19 @@ def running_system(planner_args=()):
             procs.append(subprocess.Popen(
                 [sys.executable, "-m", f"nurbs_interp_ros.ros.{mod}", "--ros-args",
                  "--params-file", str(ROOT / "config" / cfg), "-r", f"__ns:={NAMESPACE}", *extra],
-                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
+                # the log to a file: a pipe nobody reads fills up (64 KB) and blocks the node
+                env=env, stdout=subprocess.DEVNULL, stderr=logs.setdefault(mod, tempfile.TemporaryFile("w+")),
+                text=True))
         col = Collector(rclpy_api("embedded"), dom)
         end = time.time() + 60
         while time.time() < end and not (col.pub_curve.get_subscription_count() and col.drive):
             for p in procs:
-                assert p.poll() is None, p.stderr.read()
+                assert p.poll() is None, _log(logs)
             time.sleep(0.1)
         assert col.pub_curve.get_subscription_count() and col.drive, "nodes did not come up"
         time.sleep(0.5)                 # let the planner's readers match our writers as well
         assert col.pub_curve.topic_name == f"{NAMESPACE}/nurbs_curve"
+        col.logs = logs
         yield col, procs, before
     finally:
         if col is not None:             # also when the nodes did not come up
@@ -148,6 +162,8 @@ def running_system(planner_args=()):
                 p.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 p.kill()
+        for f in logs.values():
+            f.close()
 
 
 @pytest.fixture(scope="module")

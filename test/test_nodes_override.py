@@ -52,7 +52,8 @@ def wait_feed(col, f0, n, timeout=30.0):
             if len(col.feed) - f0 >= n:
                 return
         time.sleep(0.002)
-    raise AssertionError(f"fewer than {n} feed rows")
+    from test_nodes_e2e import _log
+    raise AssertionError(f"fewer than {n} feed rows; statuses {col.status[-6:]}\n{_log(col.logs)}")
 
 
 def start(col, job):

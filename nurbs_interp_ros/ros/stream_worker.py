@@ -54,6 +54,7 @@ class PlanningServer:
         self.proc.start()
         child.close()
         self.busy = False
+        self._send_lock = threading.Lock()
         if not self.conn.poll(timeout):
             self.close()
             raise RuntimeError(f"windowed planner process: not ready within {timeout:g} s")
@@ -72,8 +73,10 @@ class PlanningServer:
             raise RuntimeError(f"windowed planner process ended unexpectedly (exit code {code})") from None
 
     def send(self, msg) -> bool:
+        """Send (thread-safe: the feed's thread sends credit while the node asks for re-timings)."""
         try:
-            self.conn.send(msg)
+            with self._send_lock:
+                self.conn.send(msg)
             return True
         except (BrokenPipeError, OSError, EOFError):
             return False
