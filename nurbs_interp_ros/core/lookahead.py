@@ -168,17 +168,17 @@ class LookaheadPlanner:
     With ``start`` (a :class:`~.path_state.PathState` of a running motion) the motion continues from
     it (``retime``: hold, resume or re-timing); ``feed_scale`` x the document's feedrate is the feed
     cap (``limits.feedrate`` is that cap; every other limit is the document's); 0 is a hold.
+    ``pieces``: the job's :class:`~.curve_pieces.PieceCache` (shared with its other plans), or None.
     """
 
     def __init__(self, doc, config: PlannerConfig | None = None, lookahead: LookaheadConfig | None = None, *,
-                 start: PathState | None = None, feed_scale: float = 1.0):
+                 start: PathState | None = None, feed_scale: float = 1.0, pieces=None):
         self.feed_scale, self.limits = capped_limits(doc.limits, feed_scale, start)
         self.cfg = config or PlannerConfig()
         if self.cfg.method != "corrected":
             raise ValueError(f"method: the look-ahead planner implements 'corrected', got {self.cfg.method!r}")
         self.la = lookahead or LookaheadConfig()
-        self.start, self.held, self.end_state = start, False, None
-        self.doc = doc
+        self.start, self.held, self.end_state, self.doc = start, False, None, doc
         self.curve = curve_from_document(doc)
         self.plim = profile_limits(self.limits)
         self.period = self.limits.period
@@ -189,7 +189,7 @@ class LookaheadPlanner:
         # a maximum is critical where v^R < the cap: above the feedrate, the threshold scales as v^R^-2
         threshold = self.cfg.curvature_threshold_per_mm / _mm_to_units(doc) / max(self.feed_scale, 1.0) ** 2
         self.cursor = CurveCursor(self.curve, self.limits, threshold, self.cfg.curvature_samples,
-                                  max(self.la.piece_braking_distances * d, self.la.piece_time * v))
+                                  max(self.la.piece_braking_distances * d, self.la.piece_time * v), pieces)
         self.chain = PieceChain()
         u0, s0 = (0.0, 0.0) if start is None else (start.u, start.s)
         self._u_floor = -np.inf if start is None else u0 + SAME_U
@@ -200,11 +200,8 @@ class LookaheadPlanner:
         self.blocks: list[Block] = []
         self._fig = _Figures()
         self._prev = None                       # the last committed sample (k, s, v, a, j, u, point)
-        self._out: list[tuple] = []
-        self._cache: dict = {}
-        self._out_n = 0
-        self._k_next = 0
-        self.finished = False
+        self._out, self._cache = [], {}          # samples committed, not yet out; block samples by key
+        self._out_n, self.finished = 0, False
         self.figures: LimitFigures | None = None
         self.duration = self.u_end = self.end_speed = None
 
@@ -373,6 +370,7 @@ class LookaheadPlanner:
         self._cache = {key: val for key, val in self._cache.items() if key[0] >= w.u[0]}
         if self._prev is not None:
             self.chain.drop_before_u(self._prev[5])
+            self.cursor.note(self._prev[1])
 
     # -- output ---------------------------------------------------------------------------------------
     def _chunk(self, n: int, last: bool) -> SampleChunk:
@@ -437,10 +435,11 @@ class LookaheadPlanner:
 
 
 def plan_lookahead(doc, config: PlannerConfig | None = None, lookahead: LookaheadConfig | None = None, *,
-                   start: PathState | None = None, feed_scale: float = 1.0) -> LookaheadPlanner:
+                   start: PathState | None = None, feed_scale: float = 1.0, pieces=None) -> LookaheadPlanner:
     """The windowed planner of a validated curve document (iterate it for the sample chunks); from
-    ``start`` (a state of a running motion) with the feed cap ``feed_scale`` x the feedrate if given."""
-    return LookaheadPlanner(doc, config, lookahead, start=start, feed_scale=feed_scale)
+    ``start`` (a state of a running motion) with the feed cap ``feed_scale`` x the feedrate if given;
+    ``pieces``: a :class:`~.curve_pieces.PieceCache` the job's plans share (None: pieces of its own)."""
+    return LookaheadPlanner(doc, config, lookahead, start=start, feed_scale=feed_scale, pieces=pieces)
 
 
 def collect(chunks) -> Samples:

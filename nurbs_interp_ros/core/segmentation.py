@@ -15,7 +15,7 @@ from .limits import Limits
 from .nurbs import NurbsCurve
 
 __all__ = ["Segmentation", "find_corners", "chord_error_speed", "centripetal_speed", "junction_speed_limit",
-           "find_curvature_maxima", "curvature_grid", "segment_curve"]
+           "find_curvature_maxima", "curvature_peaks", "refine_maxima", "curvature_grid", "segment_curve"]
 
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
 MAXIMUM_U_TOL = 1e-14      # golden-section refinement of a curvature maximum stops at this width
@@ -52,7 +52,7 @@ def junction_speed_limit(kappa, limits: Limits) -> np.ndarray:
                       limits.feedrate)
 
 
-def _refine_maxima(curve: NurbsCurve, a: np.ndarray, b: np.ndarray):
+def refine_maxima(curve: NurbsCurve, a: np.ndarray, b: np.ndarray):
     """Golden-section search for the curvature maximum in each [a_i, b_i] (vectorised).
 
     Returns (u, kappa) arrays.
@@ -84,6 +84,32 @@ def curvature_grid(n_samples: int, lo: int, hi: int) -> np.ndarray:
     return u
 
 
+def curvature_peaks(curve: NurbsCurve, n_samples: int, index_range):
+    """Every grid local maximum of kappa at the samples i0 <= i < i1 of u = linspace(0, 1, n_samples)
+    (clipped to the interior), whatever its height: (lo, hi, k) - its neighbours u_{i-1}, u_{i+1}
+    (the golden-section bracket) and kappa(u_i). :func:`find_curvature_maxima` keeps those with
+    k > its threshold."""
+    n = int(n_samples)
+    i0, i1 = max(int(index_range[0]), 1), min(int(index_range[1]), n - 1)
+    if i1 <= i0:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    u = curvature_grid(n, i0 - 1, i1 + 1)
+    k = curve.curvature(u)
+    peaks = _peaks(k)
+    return u[peaks - 1], u[peaks + 1], k[peaks]
+
+
+def _peaks(k: np.ndarray) -> np.ndarray:
+    """Indices 1..len - 2 of the samples that are local maxima of kappa (any height)."""
+    interior = np.arange(1, len(k) - 1)
+    ki, kl, kr = k[interior], k[interior - 1], k[interior + 1]
+    # A maximum must rise above its left neighbour by more than rounding: on a plateau (a circular
+    # arc has constant kappa up to ~1e-16 relative ripple) every ripple would count otherwise.
+    with np.errstate(invalid="ignore"):
+        rises = (ki - kl > PLATEAU_RTOL * ki) | (np.isinf(ki) & np.isfinite(kl))   # inf: a cusp
+    return interior[rises & (ki >= kr)]
+
+
 def find_curvature_maxima(curve: NurbsCurve, n_samples: int, threshold: float, index_range=None):
     """Interior local maxima of kappa(u) above ``threshold``, refined; returns (u, kappa) arrays.
 
@@ -93,26 +119,19 @@ def find_curvature_maxima(curve: NurbsCurve, n_samples: int, threshold: float, i
     (clipped to the interior), so consecutive ranges find the maxima of the whole grid piece by
     piece.
     """
-    n = int(n_samples)
-    if index_range is None:
-        u = np.linspace(0.0, 1.0, n)
-    else:
-        i0, i1 = max(int(index_range[0]), 1), min(int(index_range[1]), n - 1)
-        if i1 <= i0:
+    if index_range is not None:
+        lo, hi, k = curvature_peaks(curve, n_samples, index_range)
+        keep = k > threshold
+        if not np.any(keep):
             return np.zeros(0), np.zeros(0)
-        u = curvature_grid(n, i0 - 1, i1 + 1)
+        return refine_maxima(curve, lo[keep], hi[keep])
+    u = np.linspace(0.0, 1.0, int(n_samples))
     k = curve.curvature(u)
-    interior = np.arange(1, len(u) - 1)
-    ki, kl, kr = k[interior], k[interior - 1], k[interior + 1]
-    # A maximum must rise above its left neighbour by more than rounding: on a plateau (a circular
-    # arc has constant kappa up to ~1e-16 relative ripple) every ripple would count otherwise.
-    with np.errstate(invalid="ignore"):
-        rises = (ki - kl > PLATEAU_RTOL * ki) | (np.isinf(ki) & np.isfinite(kl))   # inf: a cusp
-    is_max = rises & (ki >= kr) & (ki > threshold)
-    peaks = interior[is_max]
+    peaks = _peaks(k)
+    peaks = peaks[k[peaks] > threshold]
     if peaks.size == 0:
         return np.zeros(0), np.zeros(0)
-    return _refine_maxima(curve, u[peaks - 1], u[peaks + 1])
+    return refine_maxima(curve, u[peaks - 1], u[peaks + 1])
 
 
 def find_corners(curve: NurbsCurve, angle_tol: float = CORNER_ANGLE_TOL) -> np.ndarray:
