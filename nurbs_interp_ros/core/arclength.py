@@ -149,6 +149,15 @@ class ArcLengthTable:
         h = x * x * (3 - 2 * x) + m0 * x * (1 - x) ** 2 - m1 * x * x * (1 - x)
         return lo + np.clip(h, 0.0, 1.0) * du
 
+    def u_of_s_approx(self, s) -> np.ndarray:
+        """u(s) by the cubic Hermite interpolation of the table alone (no Newton: within ~1e-6 of
+        :meth:`u_of_s` in u), for grids that only look up the curve's shape near s."""
+        s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, self.total_length)
+        j = np.clip(np.searchsorted(self.cumulative, s, side="right") - 1, 0, len(self.breaks) - 2)
+        s_lo = self.cumulative[j]
+        lo, hi = self.breaks[j], self.breaks[j + 1]
+        return np.clip(self._hermite_guess(s, j, lo, hi, s_lo, self.cumulative[j + 1] - s_lo), lo, hi)
+
     def u_of_s(self, s, u_guess=None) -> np.ndarray:
         """Inverse of :meth:`s_of_u`: safeguarded Newton on s(u) - s* = 0 in the table interval.
 

@@ -340,15 +340,16 @@ class PieceChain:
             out[m] = p.s_a + p.table.s_of_u(u[m])
         return out
 
-    def u_of_s(self, s) -> np.ndarray:
-        """u at global arc length s; the chain's end s gives exactly its end u."""
+    def u_of_s(self, s, approx: bool = False) -> np.ndarray:
+        """u at global arc length s; the chain's end s gives exactly its end u. ``approx``: the
+        tables' Hermite interpolation only (ArcLengthTable.u_of_s_approx, ~1e-6 in u)."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
         out = np.empty(s.size)
         idx = np.clip(np.searchsorted(self._s_a, s, side="right") - 1, 0, len(self.pieces) - 1)
         for k in np.unique(idx):
             m = idx == k
             p = self.pieces[k]
-            out[m] = p.table.u_of_s(s[m] - p.s_a)
+            out[m] = (p.table.u_of_s_approx if approx else p.table.u_of_s)(s[m] - p.s_a)
         return out
 
     def length_between(self, ua: np.ndarray, ub: np.ndarray) -> np.ndarray:

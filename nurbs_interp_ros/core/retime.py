@@ -41,8 +41,8 @@ __all__ = ["JerkMotion", "ruckig_motion", "backward_envelope", "begin", "Transit
 
 # A junction whose reason is one of these has no limit of the curve (the cap only).
 _CAP_ONLY = ("split", "retime")
-# The inserted "retime" junction lies this many periods at the cap (at least chunk_samples + 2: the
-# first chunk is the transition's) after the change to the cap.
+# The inserted "retime" junction lies this many periods at the cap (at least the first chunk's
+# samples + 2: the first chunk is the transition's) after the change to the cap.
 RETIME_MARGIN_PERIODS = 5
 # Bisection on the transition's end speed stops at this relative width.
 SPEED_BISECTION_RTOL = 1e-3
@@ -286,7 +286,7 @@ def _dense_limits(pl, s_lo: float, s_hi: float):
     (next to a critical point the plan is at its limit, which no repair lowers)."""
     step = 0.5 * pl.plim.v_max * pl.period
     s = np.linspace(s_lo, s_hi, max(int(np.ceil((s_hi - s_lo) / step)) + 1, 2))
-    vr = junction_speed_limit(sample_curvature(pl.curve, pl.chain.u_of_s(s)), pl.limits)
+    vr = junction_speed_limit(sample_curvature(pl.curve, pl.chain.u_of_s(s, approx=True)), pl.limits)
     w = pl.window
     near = np.zeros(s.size)
     for sj, lj in zip(w.s[1:], w.limit[1:]):
@@ -314,13 +314,19 @@ def _settled(pl) -> float:
     return float(pl.chain.s_of_u(curvature_grid(pl.cfg.curvature_samples, piece.i1 - 1, piece.i1))[0])
 
 
+def _first_chunk(pl) -> int:
+    """Samples of the planner's first chunk."""
+    first = pl.la.first_chunk_samples
+    return int(pl.la.chunk_samples if first is None else first)
+
+
 def find_transition(pl, st) -> TransitionResult:
     """The transition of a moving state into the window (module docstring)."""
     w, plim = pl.window, pl.plim
     cap = plim.v_max
     feed_cap = _feed_cap_during(pl, st)
     change = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, cap, max(cap, st.v) * 2.0 + 1.0)
-    margin = max(RETIME_MARGIN_PERIODS, int(pl.la.chunk_samples) + 2) * cap * pl.period
+    margin = max(RETIME_MARGIN_PERIODS, _first_chunk(pl) + 2) * cap * pl.period
     reach = (change.s_end if change is not None else 0.0) + margin
     s_r = st.s + reach
     while not w.end_reached and _settled(pl) < s_r + 1.5 * pl.stats.braking_distance:
@@ -329,18 +335,22 @@ def find_transition(pl, st) -> TransitionResult:
     dense = _dense_limits(pl, st.s, min(clear, s_r + 1.5 * pl.stats.braking_distance))
     if s_r < clear - cap * pl.period and min(abs(x - s_r) for x in w.s) > 2.0 * cap * pl.period:
         w.insert(float(pl.chain.u_of_s(np.array([s_r]))[0]), s_r, cap, "retime")
-    attempts, relaxed = 0, False
+    attempts, relaxed, need = 0, False, _first_chunk(pl)
     for _ in range(pl.cfg.max_repair_iterations + 2):
         env = backward_envelope(w, plim, clear)
         last = next((i for i in range(1, len(w)) if w.s[i] >= s_r), len(w) - 1)
-        failed = None
+        failed = short = None
         for jn in range(1, min(last + 3, len(w))):
             attempts += 1
             best, f = _best_speed(pl, st, jn, _dense_bound(dense, w.s[jn], float(env[jn]), plim), feed_cap)
-            if best is not None:
+            # a transition shorter than the first chunk is taken only if no later junction has one
+            if best is not None and (best.samples[0].size >= need or jn == len(w) - 1):
                 best.attempts = attempts
                 return best
-            failed = failed or f
+            short, failed = short or best, failed or f
+        if short is not None:
+            short.attempts = attempts
+            return short
         i = -1
         if failed is not None:
             uu, vv, pts, chk, too_fast = failed.check
