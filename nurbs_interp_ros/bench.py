@@ -408,8 +408,9 @@ def bench_main(argv=None) -> int:
         ("lookahead", "7. Long toolpaths, whole-job vs windowed planning: time to the first sample (goal <= 0.5 s), "
          "peak RSS [MB], traversal time ratio (goal 1.000 within 1e-3); lookahead_s = look-ahead / feedrate",
          lambda: bench_long_toolpaths(args.quick)),
-        ("retime", "8. Re-timing a running motion (feed override / hold / resume): time to the first chunk of 50 "
-         "from a state (20 ms reaction budget with the IK) and time per sample, beside the normal plan",
+        ("retime", "8. Re-timing a running motion (feed override / hold / resume): time to the first chunk of 20 "
+         "from a state with the job's piece cache and without (20 ms reaction budget with the IK), time per "
+         "sample, beside the normal plan",
          lambda: _bench_retime(args.quick)),
         ("reaction", "9. Feed override / hold reaching the setpoint stream (the planning process + ChunkFeed read "
          "at 1 kHz, no DDS): request -> reply, first re-timed row, first re-timed setpoint read (goal <= 20 ms)",

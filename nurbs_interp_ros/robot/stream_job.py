@@ -21,6 +21,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from ..core.curve_pieces import PieceCache
 from ..core.lookahead import LookaheadConfig, plan_lookahead
 from .config import RobotConfig
 from .ik import PenIk
@@ -40,6 +41,10 @@ CHUNK = 100
 # Setpoints of the first chunk after a re-timing (feed override, hold, resume): handed on once it
 # and a path stop's horizon beyond it are solved and checked.
 RETIME_FIRST_CHUNK = 20
+# The job's curve pieces (core.curve_pieces.PieceCache) are kept this many seconds of motion at the
+# document's feedrate behind the planning position: a re-timing (at most ~2 s of setpoints behind
+# it) continues on the running plan's pieces instead of cutting and segmenting new ones.
+PIECE_CACHE_SECONDS = 6.0
 
 
 def polygon_seconds(doc) -> float:
@@ -83,6 +88,7 @@ class StreamJob:
     _history: list = field(default_factory=list, repr=False)   # the latest chunks handed on
     _cv: Any = field(default_factory=threading.Condition, repr=False)
     _closed: bool = False
+    pieces: Any = None               # core.curve_pieces.PieceCache shared by the job's plans
 
     @property
     def curve(self):
@@ -196,7 +202,7 @@ class StreamJob:
                 before = (self._sample(i - 1)[1] if i > self._history[0].k0 else q, q)
             planner = plan_lookahead(self.doc, self.planner_cfg, LookaheadConfig(
                 chunk_samples=CHUNK, first_chunk_samples=RETIME_FIRST_CHUNK, keep_records=False),
-                start=state, feed_scale=scale)
+                start=state, feed_scale=scale, pieces=self.pieces)
             old = self.stream
             lim = self.doc.limits
             horizon = stop_horizon(_with_feedrate(lim, max(scale, state.v / lim.feedrate, 1e-3) * lim.feedrate))
@@ -231,9 +237,10 @@ def start_stream_job(doc, planner_cfg, robot_cfg: RobotConfig, *, period: float 
     robot = robot or RobotModel(robot_cfg.model)
     ik = ik or PenIk(robot, robot_cfg.ik)
     rotation = pen_down_rotation(robot_cfg.placement)
+    pieces = PieceCache(PIECE_CACHE_SECONDS * doc.limits.feedrate)
     planner = plan_lookahead(doc, planner_cfg, lookahead or LookaheadConfig(
         chunk_samples=CHUNK, first_chunk_samples=FIRST_CHUNK, keep_records=False),
-                             **({} if feed_scale == 1.0 else {"feed_scale": feed_scale}))
+                             **({} if feed_scale == 1.0 else {"feed_scale": feed_scale}), pieces=pieces)
     horizon = stop_horizon(doc.limits if feed_scale == 1.0 else
                            _with_feedrate(doc.limits, max(float(feed_scale), 1e-3) * doc.limits.feedrate), margin_s)
     scale = float(doc.length_scale_to_m)
@@ -242,4 +249,4 @@ def start_stream_job(doc, planner_cfg, robot_cfg: RobotConfig, *, period: float 
     rest = iter(stream)
     first = next(rest)
     return StreamJob(doc, planner, stream, first, horizon, rotation, scale, period, rest,
-                     planner_cfg=planner_cfg, feed_scale=float(feed_scale))
+                     planner_cfg=planner_cfg, feed_scale=float(feed_scale), pieces=pieces)
