@@ -241,8 +241,18 @@ class PieceCache:
         self.keep_length = float(x)
         self._lock = threading.Lock()
         self._pieces: list[_StoredPiece] = []
-        self._curve_key = None
+        self._curve_key = self._doc = self._curve = None
         self._position = -np.inf
+
+    def curve_of(self, doc, build) -> NurbsCurve:
+        """The curve of ``doc`` (``build(doc)``), built once for the document the cache last saw."""
+        with self._lock:
+            if self._doc is doc:
+                return self._curve
+        curve = build(doc)
+        with self._lock:
+            self._doc, self._curve = doc, curve
+        return curve
 
     def bind(self, curve: NurbsCurve, n_grid: int) -> None:
         """ValueError unless every planner of the cache has the same curve and curvature grid."""

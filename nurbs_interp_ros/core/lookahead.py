@@ -179,7 +179,7 @@ class LookaheadPlanner:
             raise ValueError(f"method: the look-ahead planner implements 'corrected', got {self.cfg.method!r}")
         self.la = lookahead or LookaheadConfig()
         self.start, self.held, self.end_state, self.doc = start, False, None, doc
-        self.curve = curve_from_document(doc)
+        self.curve = curve_from_document(doc) if pieces is None else pieces.curve_of(doc, curve_from_document)
         self.plim = profile_limits(self.limits)
         self.period = self.limits.period
         d = braking_distance(self.plim)

@@ -56,6 +56,9 @@ EDGE_RTOL = 1e-10
 # ahead (the repair's junctions are at repair_speed_factor = 0.98 x the allowed speed).
 DENSE_LIMIT_FACTOR = 0.95
 NEAR_JUNCTION_PERIODS = 10
+# speed_at_distance: Newton steps on a phase's s(tau) (quadratic from a bracket's middle; bisection
+# where a step leaves the bracket: 2^-40 of the phase at worst).
+SPEED_NEWTON_STEPS = 40
 
 
 @dataclass(frozen=True)
@@ -87,14 +90,32 @@ class JerkMotion:
                 np.where(end, 0.0, j))
 
     def speed_at_distance(self, s: np.ndarray) -> np.ndarray:
-        """Speed where the motion passes arc length s (0 <= s <= s_end; bisection in time)."""
+        """Speed where the motion passes arc length s (0 <= s <= s_end): in the phase holding s
+        (phase start distances rise, v >= 0), safeguarded Newton on the phase's cubic s(tau)."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        lo, hi = np.zeros(s.size), np.full(s.size, self.duration)
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            below = self.evaluate(mid)[0] < s
-            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
-        return self.evaluate(hi)[1]
+        length = np.maximum(np.append(self.t0[1:], self.duration) - self.t0, 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            turn = np.where(self.j != 0.0, -self.a0 / self.j, -1.0)       # where a phase's speed turns
+        low = np.where((turn > 0) & (turn < length), self.v0 + turn * (self.a0 + 0.5 * self.j * turn), self.v0)
+        if np.any(low < 0.0):                    # s(t) not monotone (a brake below v = 0): bisection in time
+            lo, hi = np.zeros(s.size), np.full(s.size, self.duration)
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                below = self.evaluate(mid)[0] < s
+                lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+            return self.evaluate(hi)[1]
+        k = np.clip(np.searchsorted(self.s0, s, side="right") - 1, 0, self.t0.size - 1)
+        lo, hi = np.zeros(s.size), length[k]
+        s0, v0, a0, j = self.s0[k], self.v0[k], self.a0[k], self.j[k]
+        tau = 0.5 * hi
+        for _ in range(SPEED_NEWTON_STEPS):
+            f = s0 + tau * (v0 + tau * (0.5 * a0 + j * tau / 6.0)) - s
+            lo, hi = np.where(f < 0, tau, lo), np.where(f < 0, hi, tau)
+            v = v0 + tau * (a0 + 0.5 * j * tau)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step = tau - f / v
+            tau = np.where(np.isfinite(step) & (step > lo) & (step < hi), step, 0.5 * (lo + hi))
+        return np.maximum(v0 + tau * (a0 + 0.5 * j * tau), 0.0)
 
 
 def ruckig_motion(v0: float, a0: float, a_max: float, j_max: float, v_target: float, v_max: float,
@@ -210,9 +231,12 @@ def _samples(pl, st, motion: JerkMotion, stop: bool):
     k = st.k + 1 + np.arange(max(n, 0))
     s, v, a, j = motion.evaluate((k - st.k) * T)
     s = st.s + s
-    u = pl.chain.u_of_s(s) if k.size else np.zeros(0)
-    if stop and k.size:
-        u[-1] = float(pl.chain.u_of_s(np.array([st.s + motion.s_end]))[0])
+    if not k.size:
+        return k, s, v, a, j, np.zeros(0)
+    if stop:                                     # the end's u at the motion's own end s (one u(s) for all)
+        u = pl.chain.u_of_s(np.append(s[:-1], st.s + motion.s_end))
+    else:
+        u = pl.chain.u_of_s(s)
     return k, s, v, a, j, u
 
 
