@@ -215,7 +215,8 @@ class ChunkFeed:
         held job any index: it waits there) with the new feed scale. The rows after k stay until
         the re-timed ones arrive; if the streamer has passed k by then, the re-timing is asked
         for again further ahead (by 3 x what it took, at least twice as far) within the rows it
-        still has, so the stream does not wait for a slow re-timing. Returns the curve setpoint index re-timed
+        still has, so the stream does not wait for a slow re-timing - unless it runs out of
+        rows: then it waits at the last one (the sim's jitter buffer covers such a pause). Returns the curve setpoint index re-timed
         after, or None if k is not in the rows known (nothing sent)."""
         i = k - self.start
         with self._cv:
@@ -309,13 +310,10 @@ class ChunkFeed:
         # too late: again, further ahead - by 3 x what this one took (1 setpoint per ms)
         lead = max(2 * p["lead"], int(3e3 * (time.monotonic() - p["t"])) + p["lead"])
         j = self._read + lead
-        if self.held or j >= self._ready:
-            j = self._read + 1 if self.held else min(j, self._ready - 1)
-        if j <= self._read:
-            self.error = RuntimeError(f"re-timing: the stream reached setpoint {self._read} before a re-timed "
-                                      f"plan arrived ({p['tries']} tries; no rows left to re-time after)")
-            self._pending = None
-            return None
+        if self.held:
+            j = self._read + 1
+        elif j >= self._ready:        # the last row there is; at worst the streamer waits there
+            j = max(self._read, self._ready - 1)
         tries = p["tries"] + 1
         ask = self._ask(j, p["scale"], lead)
         self._pending["tries"] = tries
