@@ -182,3 +182,25 @@ def test_a_server_that_dies_during_a_job_fails_it_with_the_reason(chain):
     finally:
         job.close()
         sw.shut_down_servers()
+
+
+def test_a_job_shares_one_piece_cache_with_its_retimings(robot, butterfly_doc):
+    """The first plan fills the job's PieceCache; a re-timing plans on the pieces it holds."""
+    from nurbs_interp_ros.core.curve_pieces import PieceCache
+    job = start_stream_job(butterfly_doc, planner_config(), CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik))
+    try:
+        chunks = job.chunks(until_done=False)
+        for _ in range(5):
+            next(chunks)
+        assert isinstance(job.pieces, PieceCache) and job.planner.cursor.cache is job.pieces and len(job.pieces) >= 1
+        i = job.last_handed_on() - 10
+        assert job.pieces.piece_at(job._sample(i)[0][0]) is not None
+        job.retime(i, 0.5)
+        chunk = next(chunks)
+        assert chunk.k0 == i + 1 and job.planner.cursor.cache is job.pieces
+        assert job.planner.chain.pieces
+        for p in job.planner.chain.pieces:
+            stored = job.pieces.get(p.i0)
+            assert stored is not None and stored.table is p.table and stored.s_a == p.s_a
+    finally:
+        job.close()

@@ -115,6 +115,7 @@ class LookaheadStats:
     first_chunk_s: float = float("nan")
     plan_time_s: float = 0.0
     transition_attempts: int = 0
+    transition_end: tuple = ()          # a re-timing's transition: its junction's u, its end speed, duration
 
 
 class _Figures:

@@ -334,7 +334,7 @@ def begin(pl, st) -> None:
         smp[1][-1], smp[5][-1] = w.s[-1], 1.0
         tr.samples, tr.check, pl.finished = smp, _check(pl, st, smp, _feed_cap_during(pl, st)), True
     commit_samples(pl, st, tr.samples, tr.check)
-    pl.stats.transition_attempts = tr.attempts
+    pl.stats.transition_attempts, pl.stats.transition_end = tr.attempts, (w.u[jn], tr.speed, tr.motion.duration)
     if pl.la.keep_records:
         pl.blocks.append(Block(index=0, u_start=st.u, u_end=w.u[jn], length=w.s[jn] - st.s, v_start=st.v,
                                v_end=tr.speed, duration=tr.motion.duration, profile_type="retime transition",
