@@ -37,7 +37,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .curve_pieces import CurveCursor, PieceChain
+from .curve_pieces import CurveCursor, PieceCache, PieceChain
 from .lookahead_window import SAME_U, BlockClock, JunctionWindow, braking_distance
 from .path_state import PathState, capped_limits
 from .interpolation import profile_limits
@@ -180,7 +180,7 @@ class LookaheadPlanner:
             raise ValueError(f"method: the look-ahead planner implements 'corrected', got {self.cfg.method!r}")
         self.la = lookahead or LookaheadConfig()
         self.start, self.held, self.end_state, self.doc = start, False, None, doc
-        self.curve = curve_from_document(doc) if pieces is None else pieces.curve_of(doc, curve_from_document)
+        self.curve = pieces.curve_of(doc, curve_from_document) if isinstance(pieces, PieceCache) else curve_from_document(doc)
         self.plim = profile_limits(self.limits)
         self.period = self.limits.period
         d = braking_distance(self.plim)
