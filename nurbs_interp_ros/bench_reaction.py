@@ -21,6 +21,7 @@ __all__ = ["bench_reaction"]
 
 CHANGES = ((900, 0.5), (1700, 1.5), (2400, 0.2), (3000, 1.0), (3600, 0.0), (None, 1.0))
 REACTION = 20
+LIMIT = 30_000                # setpoints: a run that does not end is a failure, not a hang
 
 
 def _first_of(feed, gen: int):
@@ -40,11 +41,14 @@ def _run(doc, planner_cfg, robot_cfg) -> list[dict]:
     k = 0
     try:
         while k < len(feed):
-            if waiting is None and todo and (todo[0][0] == k or (todo[0][0] is None and feed.held
+            if k > LIMIT:
+                raise RuntimeError(f"reaction bench: no end after {LIMIT} setpoints (events {[e[1:] for e in events[-3:]]}, waiting for {waiting}, "
+                                   f"to do {todo}, held {feed.held}, spliced {feed.spliced})")
+            if waiting is None and todo and ((todo[0][0] is not None and todo[0][0] <= k) or (todo[0][0] is None and feed.held
                                                                    and k >= feed.held_index + 200)):
                 _, scale = todo.pop(0)
                 t_req = time.perf_counter()
-                i = feed.retime(k + REACTION, scale)
+                i = feed.retime(k + feed.lead(scale, REACTION), scale)   # as FeedControl asks
                 if i is not None:
                     waiting = {"scale": scale, "index": i, "t": t_req, "gen": feed.asked_gen,
                                "n_events": len(events), "rows": None}

@@ -17,6 +17,14 @@ apply_loopback_env()      # forced, not defaulted: no test may put DDS traffic o
 
 DATA = Path(__file__).resolve().parents[1] / "nurbs_interp_ros" / "data"
 
+# Property tests draw the same examples on every run (CI and a user's run agree; a failure is
+# reproducible by rerunning); HYPOTHESIS_PROFILE=explore draws new ones each run.
+from hypothesis import settings as _hyp_settings  # noqa: E402
+
+_hyp_settings.register_profile("deterministic", derandomize=True)
+_hyp_settings.register_profile("explore", derandomize=False)
+_hyp_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))
+
 NO_PINOCCHIO = os.environ.get("NURBS_NO_PINOCCHIO", "") == "1"
 # modules that import Pinocchio (through nurbs_interp_ros.robot) at module level
 PINOCCHIO_MODULES = ("test_robot_kinematics.py", "test_robot_plan.py", "test_robot_sim.py",

@@ -165,6 +165,15 @@ class StreamJob:
         while len(h) > 2 and h[-1].k0 - h[1].k0 > keep:
             h.pop(0)
 
+    def undo_retime(self) -> None:
+        """Back to the plan before the latest re-timing (whose first chunk could not be planned);
+        its stream's generator may be gone (interrupted): re-time after the last setpoint handed
+        on at its feed scale and generation to go on with it."""
+        with self._cv:
+            self.planner, self.stream, self.gen, self.feed_scale, self.held, self._history = self._undo
+            self._rest = None
+            self.retimings -= 1
+
     def last_handed_on(self) -> int:
         """Index of the last setpoint handed on (a re-timing after it changes nothing sent)."""
         last = self._history[-1]
@@ -217,6 +226,7 @@ class StreamJob:
             stream = JointStream(planner, ik or old.ik, old.rotation, old.robot, old.limits, old.period, old.scale,
                                  old.placement, horizon.setpoints, horizon_distance=horizon.distance,
                                  start_index=i + 1, before=before, figures_from=old, trusted_s=trusted)
+            self._undo = (self.planner, self.stream, self.gen, self.feed_scale, self.held, list(self._history))
             self.planner, self.stream, self._rest = planner, stream, iter(stream)
             self.gen = self.gen + 1 if gen is None else int(gen)
             self.feed_scale, self.held, self.retimings = scale, False, self.retimings + 1

@@ -51,9 +51,10 @@ class LocalTable:
 class ChunkFeed:
     """See the module docstring; ``start``: the stream index of the curve's first setpoint."""
 
-    # Seen re-timing latencies [s] (request -> first re-timed chunk here), per kind: no faster
-    # than the running plan, or faster; shared by the feeds of a process (its jobs one by one).
-    latency_s = {"slower": None, "faster": None}
+    # Re-timing latencies [s] (request -> first re-timed chunk here) per kind, no faster than the
+    # running plan or faster, as seen by the feeds of this process (its jobs one by one); until
+    # seen, what they took on this 2-core machine with the nodes running (bench section 9).
+    latency_s = {"slower": 0.1, "faster": 0.3}
 
     def __init__(self, job, start: int, max_ahead: int = 2000, wait_s: float = 0.5):
         self.job, self.start, self.max_ahead, self.wait_s = job, int(start), int(max_ahead), wait_s
@@ -260,7 +261,7 @@ class ChunkFeed:
         """Setpoints ahead of the stream to re-time after, for a change to ``scale``: ``minimum``,
         or more where re-timings of that kind were seen to take longer (1.3 x, at 1 per ms)."""
         seen = self.latency_s[self._kind(scale)]
-        if self.held or seen is None:                  # held: the held setpoint waits as long as needed
+        if self.held:                                  # held: the held setpoint waits as long as needed
             return int(minimum)
         return max(int(minimum), int(1.3e3 * seen) + 1)
 
@@ -309,10 +310,8 @@ class ChunkFeed:
             return None
         # too late: again, further ahead - by 3 x what this one took (1 setpoint per ms)
         lead = max(2 * p["lead"], int(3e3 * (time.monotonic() - p["t"])) + p["lead"])
-        j = self._read + lead
-        if self.held:
-            j = self._read + 1
-        elif j >= self._ready:        # the last row there is; at worst the streamer waits there
+        j = self._read + lead         # (held: the held setpoint repeats up to there)
+        if not self.held and j >= self._ready:   # the last row there is; at worst the streamer waits there
             j = max(self._read, self._ready - 1)
         tries = p["tries"] + 1
         ask = self._ask(j, p["scale"], lead)

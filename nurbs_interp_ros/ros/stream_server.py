@@ -126,7 +126,9 @@ def _serve_chunks(conn, n, job, credit: int, ik):
     does not re-time the job (a refused re-timing), the plan continues from the last setpoint
     handed on, at the same feed scale and generation."""
     inbox = _Inbox(conn, n, credit)
-    chunk, done_sent, broken = None, False, False
+    from nurbs_interp_ros.core.plan import PlanningError
+    from nurbs_interp_ros.core.scurve import InfeasibleProfile
+    chunk, done_sent, broken, asked = None, False, False, None
     while True:
         if chunk is None and inbox.kept is None:
             if broken:                               # interrupted by what did not re-time it:
@@ -137,8 +139,19 @@ def _serve_chunks(conn, n, job, credit: int, ik):
                 chunk = _next_capped(conn, n, job, ik)
             except _Interrupted:
                 chunk, broken = None, True           # the stream's generator is gone
+            except (PlanningError, InfeasibleProfile) as exc:
+                if asked is None:
+                    raise
+                # the re-timing asked for could not be planned: refused, the plan goes on as it was
+                job.undo_retime()
+                conn.send((n, "retime_refused", {"gen": asked[1], "index": asked[0],
+                                                 "reason": f"{type(exc).__name__}: {exc}"}))
+                chunk, broken, asked = None, True, None
+                continue
             finally:
                 job.stream.interrupt = None
+            if chunk is not None:
+                asked = None                         # the re-timing's first chunk is planned
             if chunk is None and not broken and not job.held and not done_sent:
                 conn.send((n, "done", job.done_status()))   # a re-timing may still come: wait
                 done_sent = True
@@ -164,7 +177,7 @@ def _serve_chunks(conn, n, job, credit: int, ik):
                 except ValueError as exc:
                     conn.send((n, "retime_refused", {"gen": gen, "index": i, "reason": str(exc)}))
                     continue
-                chunk, done_sent, broken = None, False, False
+                chunk, done_sent, broken, asked = None, False, False, (i, gen)
                 info.update(requested=float(scale), plan_s=round(time.perf_counter() - t0, 6))
                 conn.send((n, "retimed", info))
             continue
