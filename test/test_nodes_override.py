@@ -56,7 +56,23 @@ def wait_feed(col, f0, n, timeout=30.0):
     raise AssertionError(f"fewer than {n} feed rows; statuses {col.status[-6:]}\n{_log(col.logs)}")
 
 
+def wait_override(col, job, s0, n_seen, timeout=10.0):
+    """Until the job's next 'override' status (a refusal fails the test with its reason)."""
+    end = time.time() + timeout
+    while time.time() < end:
+        with col.lock:
+            mine = [s for s in col.status[s0:] if s["job"] == job]
+        refused = [s for s in mine if s["state"] == "override_refused"]
+        assert not refused, refused
+        if len([s for s in mine if s["state"] == "override"]) > n_seen:
+            return n_seen + 1
+        time.sleep(0.005)
+    raise AssertionError(f"no override status for {job}")
+
+
 def start(col, job):
+    override(col, 1.0)                         # each test from the knob at 1.0 (it persists)
+    time.sleep(0.1)
     text = json.loads(BUTTERFLY.read_text())
     text["id"] = job
     s0, k0, f0 = col.mark()
@@ -94,12 +110,39 @@ def finish(col, job, s0, k0, f0, caps=1.0, state="done"):
     return end, statuses, feed
 
 
+def test_a_hold_in_the_approach_holds_in_joint_space_then_resumes(system):
+    col = system[0]
+    s0, k0, f0 = start(col, "hold-approach")   # the first job: from home, a 0.59 s approach
+    time.sleep(0.15)
+    hold(col, True)
+    held = col.wait_status("hold-approach", ("held",), s0, 10)
+    time.sleep(0.4)
+    with col.lock:
+        n_feed = len(col.feed) - f0
+        at_rest = [q for _, q in col.setpoints[-300:]]
+    started = [s for s in col.status[s0:] if s["state"] == "started"][0]
+    assert started["approach_setpoints"] > 400, started   # (the first job of the module)
+    assert n_feed == 0 and held["approach"]                 # the curve has not begun
+    assert np.ptp(np.array(at_rest), axis=0).max() == 0.0   # at rest in joint space
+    hold(col, False)
+    end, statuses, feed = finish(col, "hold-approach", s0, k0, f0)
+    states = [s["state"] for s in statuses]
+    assert states.index("holding") < states.index("held") < states.index("resumed"), states
+    with col.lock:
+        q = np.array([q for _, q in col.setpoints[k0:]])
+    qdd = np.diff(q, 2, axis=0) / 1e-6         # the stop, the rest and the new approach
+    from nurbs_interp_ros.robot.config import load_robot_config
+    assert np.all(np.abs(qdd) <= np.asarray(load_robot_config().limits.acceleration) * 1.01)
+
+
 def test_override_steps_mid_curve(system):
     col = system[0]
     s0, k0, f0 = start(col, "ov-steps")
+    n_seen = 0
     for n, value in ((800, 0.5), (1800, 1.5), (2600, 0.2), (3400, 1.0)):
         wait_feed(col, f0, n)
         override(col, value)
+        n_seen = wait_override(col, "ov-steps", s0, n_seen)   # each change in before the next
     end, statuses, feed = finish(col, "ov-steps", s0, k0, f0, caps=1.5)
     changes = [s for s in statuses if s["state"] == "override"]
     assert [c["override"] for c in changes] == [0.5, 1.5, 0.2, 1.0], statuses
@@ -153,26 +196,3 @@ def test_an_override_at_the_end_and_bad_values_refused_the_job_goes_on(system):
     assert len(refused) >= 3 and all("feed_override" in r["reason"] for r in refused[:3]), refused
     assert ">= 0" in refused[0]["reason"] and "NaN" in refused[1]["reason"] and "override.max" in refused[2]["reason"]
     override(col, 1.0)
-
-
-def test_a_hold_in_the_approach_holds_in_joint_space_then_resumes(system):
-    col = system[0]
-    s0, k0, f0 = start(col, "hold-approach")
-    time.sleep(0.15)                           # in the 0.59 s approach
-    hold(col, True)
-    held = col.wait_status("hold-approach", ("held",), s0, 10)
-    time.sleep(0.4)
-    with col.lock:
-        n_feed = len(col.feed) - f0
-        at_rest = [q for _, q in col.setpoints[-300:]]
-    assert n_feed == 0 and held["approach"]                 # the curve has not begun
-    assert np.ptp(np.array(at_rest), axis=0).max() == 0.0   # at rest in joint space
-    hold(col, False)
-    end, statuses, feed = finish(col, "hold-approach", s0, k0, f0)
-    states = [s["state"] for s in statuses]
-    assert states.index("holding") < states.index("held") < states.index("resumed"), states
-    with col.lock:
-        q = np.array([q for _, q in col.setpoints[k0:]])
-    qdd = np.diff(q, 2, axis=0) / 1e-6         # the stop, the rest and the new approach
-    from nurbs_interp_ros.robot.config import load_robot_config
-    assert np.all(np.abs(qdd) <= np.asarray(load_robot_config().limits.acceleration) * 1.01)

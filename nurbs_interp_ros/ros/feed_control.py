@@ -41,6 +41,7 @@ class FeedControl:
             raise ValueError(f"override.reaction_setpoints: must be >= 1, got {reaction_setpoints!r}")
         self.override = self._valid(initial, "override.initial")
         self.hold = False
+        self._announce: set[int] = set()  # generations asked for by a message, not yet announced
         self.approach_hold = None          # a hold came in the approach (None: none in this job)
         self.curve_start = 0
         self._lock = threading.Lock()
@@ -106,6 +107,7 @@ class FeedControl:
             return False
         with self._lock:
             self.pending[feed.asked_gen] = {"kind": kind, "requested": scale, "index": i, "t_msg": t_msg}
+            self._announce.add(feed.asked_gen)
         return True
 
     # -- the streamer and the planning process ---------------------------------------------------------
@@ -126,6 +128,9 @@ class FeedControl:
     def on_planning_event(self, job: str, kind: str, info: dict) -> None:
         """From the planning process: "retimed", "retime_refused", "capped"."""
         if kind == "retimed":
+            if info.get("gen") not in self._announce:
+                return                                 # asked again (too late): announced already
+            self._announce.discard(info.get("gen"))
             self.status(job, "override", override=info.get("feed_scale"), requested=info.get("requested"),
                         index=info.get("index"), u=info.get("u"), plan_s=info.get("plan_s"))
         elif kind == "capped":

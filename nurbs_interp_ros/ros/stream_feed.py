@@ -221,13 +221,15 @@ class ChunkFeed:
         after, or None if k is not in the rows known (nothing sent)."""
         i = k - self.start
         with self._cv:
-            if self.trouble or self._closed or self._pending is not None:
-                return None
+            if self.trouble or self._closed:
+                return None                            # (a pending re-timing is superseded)
             if self.held:
                 if i < self._ready or i <= self._read:
                     return None
-            elif not (self._read < i < self._ready):
-                return None
+            else:
+                i = min(i, self._ready - 1)            # no further than the rows there are
+                if i <= self._read:
+                    return None
             ask = self._ask(i, float(feed_scale), max(i - self._read, 1))
         self.job.retime(*ask)
         return i
