@@ -138,6 +138,8 @@ class FeedControl:
             self.status(job, "override_capped", override=info.get("feed_scale"), index=info.get("index"),
                         reason=info.get("reason"))
         else:
+            if info.get("traceback"):                  # a bug of the re-timing, not a refusal's reason
+                self.log.error(f"job {job!r}: re-timing failed, the plan goes on:\n{info['traceback']}")
             self.status(job, "override_refused", reason=info.get("reason"), index=info.get("index"))
 
     def job_started(self, job: str, stream_job, feed, curve_start: int) -> None:

@@ -139,13 +139,15 @@ def _serve_chunks(conn, n, job, credit: int, ik):
                 chunk = _next_capped(conn, n, job, ik)
             except _Interrupted:
                 chunk, broken = None, True           # the stream's generator is gone
-            except (PlanningError, InfeasibleProfile) as exc:
+            except (PlanningError, InfeasibleProfile, ValueError) as exc:
                 if asked is None:
                     raise
                 # the re-timing asked for could not be planned: refused, the plan goes on as it was
+                # (a ValueError is a bug of the re-timing: its traceback goes with the refusal)
                 job.undo_retime()
-                conn.send((n, "retime_refused", {"gen": asked[1], "index": asked[0],
-                                                 "reason": f"{type(exc).__name__}: {exc}"}))
+                conn.send((n, "retime_refused", {
+                    "gen": asked[1], "index": asked[0], "reason": f"{type(exc).__name__}: {exc}",
+                    **({"traceback": traceback.format_exc()} if isinstance(exc, ValueError) else {})}))
                 chunk, broken, asked = None, True, None
                 continue
             finally:
