@@ -124,11 +124,26 @@ def test_hold_then_resume_reaches_the_end_and_holds_at_rest(robot, butterfly_doc
     assert job.retimings == 2
 
 
-def test_a_resume_at_a_lower_override_and_a_hold_at_the_very_end(robot, butterfly_doc):
+def test_a_hold_within_the_final_stop_horizon_is_refused_and_the_job_ends(robot, butterfly_doc):
+    """Within a path stop's horizon of the curve's end (the plan complete) a re-timing is refused:
+    the job ends as planned, exactly at u = 1 with v = 0."""
     n = len(stream(butterfly_doc, robot, {})[1])
-    job, rows = stream(butterfly_doc, robot, {n - 60: 0.0})   # the stop would pass the end
+    job = start_stream_job(butterfly_doc, planner_config(), CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik))
+    feed = ChunkFeed(job, start=0)
+    rows = []
+    try:
+        k = 0
+        while k < len(feed):
+            if k == n - 60:
+                wait_rows(feed, n - 1)
+                assert feed.done and feed.retime(k + 20, 0.0) is None
+            rows.append(feed.get(k))
+            k += 1
+    finally:
+        feed.close()
+        job.close()
     check_rows(butterfly_doc, robot, rows, [1.0])
-    assert not job.held
+    assert len(rows) == n and not feed.held
 
 
 def test_bad_feed_scales_are_refused_by_name(robot, butterfly_doc):

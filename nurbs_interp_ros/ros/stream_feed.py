@@ -230,6 +230,8 @@ class ChunkFeed:
                 i = min(i, self._ready - 1)            # no further than the rows there are
                 if i <= self._read:
                     return None
+                if self.done and self._ready - i <= self.job.horizon.setpoints:
+                    return None                        # the job ends within a stop's horizon
             ask = self._ask(i, float(feed_scale), max(i - self._read, 1))
         self.job.retime(*ask)
         return i
