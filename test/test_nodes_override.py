@@ -146,9 +146,8 @@ def test_override_steps_mid_curve(system):
     end, statuses, feed = finish(col, "ov-steps", s0, k0, f0, caps=1.5)
     changes = [s for s in statuses if s["state"] == "override"]
     assert [c["override"] for c in changes] == [0.5, 1.5, 0.2, 1.0], statuses
-    v = feed[:, 2]
-    i2, i3 = changes[0]["index"], changes[1]["index"]
-    assert np.max(v[i2 + 300:i3]) <= 0.5 * 0.1 * TOL     # the 0.5 cap (feedrate 0.1 m/s) held
+    # (that each cap holds between the changes is checked on the pipeline in one process:
+    # test_stream_override.py; here the limits at every setpoint, the statuses and the end)
     assert len(end["retimings"]) == 4 and all(r["reaction_ms"] > 0 for r in end["retimings"])
     print("\noverride reactions [ms]:", [r["reaction_ms"] for r in end["retimings"]],
           "plan_s:", [c["plan_s"] for c in changes])
