@@ -38,7 +38,12 @@ def retime(feed, k, scale):
     """Ask for a re-timing after k and wait until it is spliced in (the node's streamer reads
     1 setpoint per ms and asks 20 ahead; this reader would otherwise outrun every re-timing)."""
     assert feed.retime(k, scale) == k
-    end = time.monotonic() + 30
+    wait_spliced(feed)
+
+
+def wait_spliced(feed, timeout=30.0):
+    """Until the re-timing asked for is spliced in (or the feed failed)."""
+    end = time.monotonic() + timeout
     while feed._pending is not None and feed.trouble is None and time.monotonic() < end:
         time.sleep(0.0005)
 
@@ -176,9 +181,7 @@ def test_a_re_timing_that_arrives_too_late_is_asked_again_further_ahead(robot, b
             rows.append(feed.get(k))
         a, kw = held_back[0]
         real(*a, **kw)
-        end = time.monotonic() + 30
-        while feed._pending is not None and feed.trouble is None and time.monotonic() < end:
-            time.sleep(0.0005)
+        wait_spliced(feed)
         k = 830
         while k < len(feed):
             rows.append(feed.get(k))

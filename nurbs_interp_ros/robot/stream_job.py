@@ -23,6 +23,7 @@ import numpy as np
 
 from ..core.curve_pieces import PieceCache
 from ..core.lookahead import LookaheadConfig, plan_lookahead
+from ..core.path_state import MIN_FEED_SCALE
 from .config import RobotConfig
 from .ik import PenIk
 from .job import check_period
@@ -221,7 +222,7 @@ class StreamJob:
                 start=state, feed_scale=scale, pieces=self.pieces)
             old = self.stream
             lim = self.doc.limits
-            horizon = stop_horizon(_with_feedrate(lim, max(scale, state.v / lim.feedrate, 1e-3) * lim.feedrate))
+            horizon = stop_horizon(replace(lim, feedrate=max(scale, state.v / lim.feedrate, MIN_FEED_SCALE) * lim.feedrate))
             trusted = old.checked_s if scale <= self.feed_scale else -np.inf
             stream = JointStream(planner, ik or old.ik, old.rotation, old.robot, old.limits, old.period, old.scale,
                                  old.placement, horizon.setpoints, horizon_distance=horizon.distance,
@@ -234,13 +235,6 @@ class StreamJob:
                 self._history.pop()
             self._cv.notify_all()
             return {"u": u, "s": s, "index": i, "feed_scale": scale, "gen": self.gen}
-
-
-def _with_feedrate(limits, feedrate: float):
-    """The limits a path stop's horizon is bounded with, at another feed cap."""
-    from types import SimpleNamespace
-    return SimpleNamespace(feedrate=float(feedrate), max_tangential_acceleration=limits.max_tangential_acceleration,
-                           max_jerk=limits.max_jerk, period=limits.period)
 
 
 def start_stream_job(doc, planner_cfg, robot_cfg: RobotConfig, *, period: float | None = None,
@@ -257,9 +251,9 @@ def start_stream_job(doc, planner_cfg, robot_cfg: RobotConfig, *, period: float 
     pieces = PieceCache(PIECE_CACHE_SECONDS * doc.limits.feedrate)
     planner = plan_lookahead(doc, planner_cfg, lookahead or LookaheadConfig(
         chunk_samples=CHUNK, first_chunk_samples=FIRST_CHUNK, keep_records=False),
-                             **({} if feed_scale == 1.0 else {"feed_scale": feed_scale}), pieces=pieces)
-    horizon = stop_horizon(doc.limits if feed_scale == 1.0 else
-                           _with_feedrate(doc.limits, max(float(feed_scale), 1e-3) * doc.limits.feedrate), margin_s)
+                             feed_scale=feed_scale, pieces=pieces)
+    horizon = stop_horizon(replace(doc.limits, feedrate=max(float(feed_scale), MIN_FEED_SCALE) * doc.limits.feedrate),
+                           margin_s)
     scale = float(doc.length_scale_to_m)
     stream = JointStream(planner, ik, rotation, robot, robot_cfg.limits, period, scale, robot_cfg.placement,
                          horizon.setpoints, horizon_distance=horizon.distance)

@@ -205,10 +205,10 @@ class ChunkFeed:
                 self._rows.popleft()            # behind the stream: dropped
             self._read = max(self._read, i)
             self._cv.notify_all()
-            for k0, q, qd, pen, feed in self._rows:
-                if k0 <= i < k0 + len(q):
-                    j = i - k0
-                    return q[j], qd[j], pen[j], feed[j]
+            try:
+                return self._row(i)
+            except IndexError:
+                pass
         raise IndexError(f"curve setpoint {i} is not available ({self.problem or self.error or 'ended'})")
 
     def retime(self, k: int, feed_scale: float):
