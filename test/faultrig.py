@@ -216,7 +216,14 @@ def start_recorder(watcher, bag):
     from nurbs_interp_ros.ros.record import Recorder
     topics = {f"{NAMESPACE}/{t}": ty for t, ty in TOPICS.items()}
     topics["/diagnostics"] = "diagnostic_msgs/msg/DiagnosticArray"
-    return Recorder(watcher.node, topics, bag, ros=watcher.ros).start()
+    rec = Recorder(watcher.node, topics, bag, ros=watcher.ros).start()
+    # every reader matched the nodes' writers before the test sends anything: a status published
+    # before the match is not in the bag (seen: a job's 'started' missing, its feed there)
+    end = time.time() + 30
+    while time.time() < end and not all(n >= 1 for n in rec.publisher_counts().values()):
+        time.sleep(0.01)
+    assert all(n >= 1 for n in rec.publisher_counts().values()), rec.publisher_counts()
+    return rec
 
 
 # ------------------------------------------------------------------------- bag checks
