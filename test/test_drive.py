@@ -403,6 +403,47 @@ def test_every_stop_of_the_drive_keeps_the_limits(q, cut, how):
     assert s.last_stop.duration_s >= 0.0
 
 
+@settings(max_examples=30, deadline=None)
+@given(q=feasible(n_min=120, n_max=400), cut=hs.floats(0.3, 0.7), gap=hs.integers(2, 19),
+       played=hs.integers(1, 2))
+def test_a_stream_resumed_after_a_gap_then_lost_stops_within_the_limits(q, cut, gap, played):
+    """A gap (coasting), the stream resumes with the setpoint due then (the late ones skipped,
+    as the sim does) for one or two cycles, then it is lost. The output steps where the coast
+    was not on the stream; the stop after the watchdog starts from the checked stream's v and
+    a, not from that step read as an acceleration (which gave stops of 24 s and a Ruckig
+    failure, -101: duration beyond its numerical limits, in a node test)."""
+    k = max(4, int(cut * len(q)))
+    if k + gap + played >= len(q):
+        return
+    drv = make(tol=0.0)
+    outs = stream(drv, q[:k])
+    now = lambda i: i * T_NS + 3_000_000            # noqa: E731 - cycle i's time
+    i = k
+    for _ in range(gap):
+        outs.append(drv.cycle(now(i), outs[-1].q_cmd))
+        i += 1
+    for _ in range(played):
+        outs.append(drv.cycle(now(i), outs[-1].q_cmd, (i * T_NS, q[i])))
+        assert outs[-1].played_stamp_ns == i * T_NS
+        i += 1
+    resumed = len(outs)
+    for _ in range(600):
+        outs.append(drv.cycle(now(i), outs[-1].q_cmd))
+        i += 1
+    s = drv.status()
+    assert s.state == "fault" and s.fault.code == STREAM_LOST and outs[-1].motion == "at_rest"
+    v, a, _ = diffs(q)
+    v_max, a_max = np.abs(v).max(axis=0), np.abs(a).max(axis=0)   # the stream's own
+    # from |v| <= v_max, |a| <= a_max: at most a_max / j to a = 0, then the stop from
+    # v_max + a_max^2 / 2j (the slowest joint; phase synchronisation stretches none beyond it)
+    bound = max(am / jm + min_stop_time(vm + am ** 2 / (2 * jm), al, jm)
+                for vm, am, al, jm in zip(v_max, a_max, LIM.acceleration, LIM.jerk))
+    assert s.last_stop.duration_s <= bound + 2 * T
+    seq = np.array([o.q_cmd for o in outs[resumed - 1:]])   # from the last played setpoint on
+    assert_within(seq, np.maximum(LIM.acceleration, a_max) * 1.001, LIM.jerk * 1.001,
+                  abs_a=1e-3, abs_j=20.0)
+
+
 def test_stopping_time_is_reported_and_time_optimal_per_joint():
     q = accelerating(200)                       # v = 1 rad/s, a = 5 rad/s^2 on every joint
     drv = make(stop_synchronization="none")

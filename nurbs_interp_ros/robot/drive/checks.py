@@ -205,6 +205,16 @@ class SetpointChecker:
         d3 = (d2[0] - d2[1]) / (s[3] - s[0])
         return d1[0], 2.0 * d2[0], 6.0 * d3
 
+    def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, v, a), each (n,), of the stream at its newest setpoint: the quadratic through the
+        last three played setpoints on their stamps (the checked derivatives, so within the
+        limits; the rest history before a stream's first setpoints)."""
+        t = self._t * 1e-9
+        d01 = (self._q[0] - self._q[1]) / (t[0] - t[1])
+        d12 = (self._q[1] - self._q[2]) / (t[1] - t[2])
+        dd = (d01 - d12) / (t[0] - t[2])
+        return self._q[0].copy(), d01 + dd * (t[0] - t[1]), 2.0 * dd
+
     def check(self, stamp_ns: int, q: np.ndarray) -> Violation | None:
         """Checks of setpoint ``q`` (n,) at ``stamp_ns`` against the stream so far (no change)."""
         bad = self._position(q)

@@ -40,7 +40,7 @@ import numpy as np
 from . import states as st
 from .checks import SetpointChecker
 from .config import DriveConfig
-from .motion import Coast, StopTrajectory, continuation, plan_stop
+from .motion import Coast, MotionState, StopTrajectory, plan_stop
 from .status import STREAM_LOST, DriveCounters, DriveOutput, DriveStatus, Fault, StopReport
 
 
@@ -144,7 +144,7 @@ class Drive:
             if played is None:
                 if self._mode == "streaming":
                     self._mode, self._i = "coasting", 0
-                    s = continuation(self._hist, self._T)
+                    s = self._stream_state()
                     if self._at_rest(s):                   # hold exactly (within the limits:
                         z = np.zeros_like(s.q)            # see DriveConfig.rest_velocity)
                         s = type(s)(s.q, z, z.copy())
@@ -208,6 +208,14 @@ class Drive:
         else:
             self._begin_stop("stream_end", now_ns)
 
+    def _stream_state(self) -> MotionState:
+        """State to coast or stop from while streaming: the last output (the newest played
+        setpoint) with the checked stream's v and a on the setpoints' stamps. Not the output's
+        own differences: after a gap the stream resumes where the coast was not, and that step
+        read as an acceleration would start the coast or stop far beyond every limit."""
+        _, v, a = self._checker.state()
+        return MotionState(self._hist[0].copy(), v, a)
+
     def _at_rest(self, s) -> bool:
         c = self.cfg
         return bool(np.all(np.abs(s.v) <= c.rest_velocity)
@@ -229,7 +237,7 @@ class Drive:
         if self._mode == "coasting":
             start = self._coast.at(self._i * self._T)
         elif self._mode == "streaming":
-            start = continuation(self._hist, self._T)
+            start = self._stream_state()
         else:                                      # at rest already: a stop of no time
             self._last_stop = StopReport(cause, now_ns, 0.0)
             self._finish_stop()

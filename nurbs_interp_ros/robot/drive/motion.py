@@ -145,9 +145,22 @@ def plan_stop(start: MotionState, acceleration: np.ndarray, jerk: np.ndarray,
     inp.max_acceleration = np.asarray(acceleration, float).tolist()
     inp.max_jerk = np.asarray(jerk, float).tolist()
     traj = ruckig.Trajectory(n)
-    result = ruckig.Ruckig(n).calculate(inp, traj)
-    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+    result = _calculate(ruckig, inp, traj)
+    if result is not True and synchronization != "none":
+        inp.synchronization = ruckig.Synchronization.No        # each joint's own stop exists
+        result = _calculate(ruckig, inp, traj)
+    if result is not True:
         raise RuntimeError(f"ruckig stop failed ({result}) from v={start.v.tolist()} "
                            f"a={start.a.tolist()}")
     q_final = np.array(traj.at_time(traj.duration)[0])
     return StopTrajectory(start, float(traj.duration), q_final, traj)
+
+
+def _calculate(ruckig, inp, traj):
+    """True if Ruckig found the trajectory, else its result (codes this binding has no name for,
+    such as -101 = trajectory duration beyond its numerical limits, as their number)."""
+    try:
+        result = ruckig.Ruckig(inp.degrees_of_freedom).calculate(inp, traj)
+    except ValueError as e:                       # "-101 is not a valid Result"
+        return str(e)
+    return True if result in (ruckig.Result.Working, ruckig.Result.Finished) else result
