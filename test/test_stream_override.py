@@ -194,3 +194,63 @@ def test_a_re_timing_that_arrives_too_late_is_asked_again_further_ahead(robot, b
     u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
     first = min(feed.spliced.values())
     assert np.max(v[first + 300:first + 800]) <= 0.5 * butterfly_doc.limits.feedrate * 1e-3 * TOL
+
+
+def test_a_re_timing_beyond_the_rows_there_are_waits_for_them(robot, butterfly_doc):
+    """Asked for further ahead than the rows planned so far, a re-timing is sent only once the rows
+    reach that far ahead of the reader: once the planning process switches to it, no more of the
+    running plan's rows come, so asking at the last row would leave the stream waiting there."""
+    job = start_stream_job(butterfly_doc, planner_config(), CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik))
+    feed = ChunkFeed(job, start=0)
+    asked = []
+    real = job.retime
+    job.retime = lambda i, *a, **kw: (asked.append((i, feed._ready)), real(i, *a, **kw))[1]
+    rows = []
+    try:
+        assert not feed.available(700)
+        assert feed.retime(700, 0.5) == 700 and asked == []      # waits: rows up to 700 not there yet
+        rows.append(feed.get(0))
+        wait_rows(feed, 701)
+        wait_spliced(feed)
+        k = 1
+        while k < len(feed):
+            rows.append(feed.get(k))
+            k += 1
+    finally:
+        feed.close()
+        job.close()
+    assert feed.trouble is None, feed.trouble
+    assert len(asked) == 1
+    index, ready = asked[0]
+    assert ready - 1 >= index >= 700              # sent once the rows reached it, as far ahead
+    first = min(feed.spliced.values())
+    assert first == index + 1
+    u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
+    assert np.max(v[first + 300:first + 800]) <= 0.5 * butterfly_doc.limits.feedrate * 1e-3 * TOL
+
+
+def test_a_faster_re_timing_goes_out_once_its_own_rows_are_checked(robot, butterfly_doc):
+    """A faster plan's first chunks need not wait for a path stop's horizon of its own checks:
+    the running plan has checked the path far enough ahead (every position-dependent check) that
+    a stop from each of them (its actual distance) stays on it; their joint velocity and
+    acceleration at the faster timing are checked before they go out (check_rows: at every row)."""
+    job = start_stream_job(butterfly_doc, planner_config(), CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik))
+    feed = ChunkFeed(job, start=0)
+    rows = []
+    try:
+        for k in range(600):
+            rows.append(feed.get(k))
+        wait_rows(feed, 1500)
+        first_stream = job.stream
+        retime(feed, 620, 1.5)
+        retimed = job.stream
+        k = 600
+        while k < len(feed):
+            rows.append(feed.get(k))
+            k += 1
+    finally:
+        feed.close()
+        job.close()
+    assert feed.trouble is None, feed.trouble
+    assert retimed is not first_stream and retimed.trusted_releases >= 1
+    check_rows(butterfly_doc, robot, rows, [1.5])

@@ -54,6 +54,16 @@ def stop_horizon(limits, margin_s: float = 0.25) -> StopHorizon:
                        distance=v * (t_stop + margin_s), stop_time=float(t_stop))
 
 
+def path_stop_distance(v: float, a: float, a_max: float, j_max: float, period: float) -> float:
+    """Path length of the time-optimal jerk-limited stop from (v, a) to rest (Ruckig, as the
+    node's stop along the path), plus two periods at v for its period grid; inf if none is found."""
+    from ..core.jerk_motion import ruckig_motion
+    if v <= 0.0 and a <= 0.0:
+        return 0.0
+    m = ruckig_motion(max(v, 0.0), a, a_max, j_max, 0.0, 2.0 * max(v, 0.0) + 1.0)
+    return np.inf if m is None else float(m.s_end) + 2.0 * max(v, 0.0) * period
+
+
 @dataclass(frozen=True)
 class JointChunk:
     """Setpoints k0 .. k0 + len - 1: joints q (N, 6), pen targets (N, 3) [m], the planner's samples
@@ -95,32 +105,38 @@ class JointStream:
                  period: float, scale_to_m: float, placement: PlacementConfig, horizon: int,
                  q_start: np.ndarray | None = None, horizon_distance: float = 0.0,
                  start_index: int = 0, before: tuple | None = None, figures_from: "JointStream | None" = None,
-                 trusted_s: float = -np.inf):
+                 trusted_s: float = -np.inf, stop_limits: tuple | None = None):
         if int(horizon) < 1:
             raise ValueError(f"horizon: must be >= 1 setpoint, got {horizon!r}")
         self.source, self.ik, self.rotation, self.robot = chunks, ik, np.asarray(rotation, float), robot
         self.limits, self.period, self.scale, self.placement = limits, float(period), float(scale_to_m), placement
         self.horizon, self.horizon_distance = int(horizon), float(horizon_distance)
         self.q_prev = np.array(robot.home if q_start is None else q_start, float)
+        self.q_prev2 = self.q_prev.copy()     # the one before (the IK's warm start extrapolates)
         self.lo, self.hi = effective_position_limits(robot, limits)
         self.vmax = robot.velocity_limit * limits.velocity_scale
         self.amax = np.asarray(limits.acceleration, float)
         self._q_before = None         # the last checked setpoint (for the next differences)
         self._q_before2 = None
         self.start_index = int(start_index)
-        # A re-timing no faster than the plan before it (feed hold, a lower override, a resume at
-        # the same one) runs over a path the running plan has checked up to ``trusted_s``: there
-        # every position-dependent check (reachability, joint position limits, manipulability) has
-        # passed, so a chunk whose own setpoints are checked may go out before the horizon beyond
-        # it is, as long as it and a stop's distance after it stay within trusted_s.
+        # A re-timing (feed hold, override, resume) runs over a path the running plan has checked
+        # up to ``trusted_s``: there every position-dependent check (reachability, joint position
+        # limits, manipulability) has passed, so a chunk whose own setpoints are checked (joint
+        # velocity and acceleration at the new timing too) may go out before the horizon beyond it
+        # is, as long as a stop's distance (``horizon_distance``, at the new cap) after it stays
+        # within trusted_s: a problem found later still leaves room for the path stop before it.
+        # ``stop_limits`` (A, J of the path) give the stop's actual distance from a chunk's end
+        # state (:func:`path_stop_distance`, as ros.setpoints.PathStop stops); without them the
+        # horizon's bound from the cap.
         self.trusted_s, self.trusted_releases = float(trusted_s), 0
+        self.stop_limits = stop_limits
         # called every INTERRUPT_EVERY setpoints of IK (ros.stream_worker: a message from the
         # node that re-times the job ends this stream's work at once by raising)
         self.interrupt = None
         self.checked_s = -np.inf
         if before is not None:        # a continuation (re-timing): the two setpoints before it
             self._q_before2, self._q_before = (np.array(q, float) for q in before)
-            self.q_prev = self._q_before.copy()
+            self.q_prev, self.q_prev2 = self._q_before.copy(), self._q_before2.copy()
         self._max_v = np.zeros(6)
         self._max_a = np.zeros(6)
         self._min_man, self._max_pe, self._max_re, self._its, self._n = np.inf, 0.0, 0.0, 0.0, 0
@@ -145,7 +161,8 @@ class JointStream:
                 self.interrupt()                 # may raise: the caller drops this stream
             g = k0 + i
             target = pin.SE3(self.rotation, targets[i])
-            res = self.ik.solve(target, self.q_prev, cfg.first_max_iterations if g == 0 else None)
+            res = self.ik.solve(target, 2.0 * self.q_prev - self.q_prev2,   # see PenIk.solve_path
+                                cfg.first_max_iterations if g == 0 else None)
             if not res.converged and g > 0:      # retry harder before giving up
                 res = self.ik.solve(target, res.q, cfg.first_max_iterations)
             if not res.converged:
@@ -159,7 +176,7 @@ class JointStream:
                     f"{res.position_error:.3g} m / {res.rotation_error:.3g} rad")
             qs[i], pe[i], re_[i], its[i], man[i] = (res.q, res.position_error, res.rotation_error,
                                                       res.iterations, res.manipulability)
-            self.q_prev = res.q
+            self.q_prev2, self.q_prev = self.q_prev, res.q
         return JointChunk(k0, sc.t, qs, targets, sc, pe, re_, its, man, bool(sc.last))
 
     # -- the plan check ------------------------------------------------------------------------------
@@ -219,7 +236,7 @@ class JointStream:
 
     def _release(self, pending: _Pending, final: bool):
         """Hand on the chunks whose setpoints are checked ``horizon`` beyond their last one (or,
-        for a slower re-timing, checked themselves and within ``trusted_s``, see __init__)."""
+        for a re-timing, checked themselves and within ``trusted_s``, see __init__)."""
         while pending.chunks:
             head = pending.chunks[0]
             end = head.k0 + len(head)
@@ -228,7 +245,7 @@ class JointStream:
                 s_end = float(head.samples.s[-1])
                 s_checked = self._s_at(pending, pending.checked - 1) if ahead >= 0 else -np.inf
                 full = ahead >= self.horizon and s_checked - s_end >= self.horizon_distance
-                trusted = ahead >= 0 and s_end + self.horizon_distance <= self.trusted_s
+                trusted = ahead >= 0 and s_end + self._stop_distance(head) <= self.trusted_s
                 if not (full or trusted):
                     break
                 if not full:
@@ -239,6 +256,13 @@ class JointStream:
                 self.min_ahead_distance = min(self.min_ahead_distance,
                                               self._s_at(pending, pending.checked - 1) - float(head.samples.s[-1]))
             yield head
+
+    def _stop_distance(self, chunk) -> float:
+        """Path length of the stop from the chunk's last setpoint (doc units), or the horizon's."""
+        if self.stop_limits is None:
+            return self.horizon_distance
+        sm = chunk.samples
+        return path_stop_distance(float(sm.v[-1]), float(sm.a[-1]), *self.stop_limits, self.period)
 
     @staticmethod
     def _s_at(pending: _Pending, k: int) -> float:

@@ -223,10 +223,12 @@ class StreamJob:
             old = self.stream
             lim = self.doc.limits
             horizon = stop_horizon(replace(lim, feedrate=max(scale, state.v / lim.feedrate, MIN_FEED_SCALE) * lim.feedrate))
-            trusted = old.checked_s if scale <= self.feed_scale else -np.inf
+            # the path the running plan (or the one it re-timed) checked: positions passed there
+            trusted = max(old.checked_s, old.trusted_s)
             stream = JointStream(planner, ik or old.ik, old.rotation, old.robot, old.limits, old.period, old.scale,
                                  old.placement, horizon.setpoints, horizon_distance=horizon.distance,
-                                 start_index=i + 1, before=before, figures_from=old, trusted_s=trusted)
+                                 start_index=i + 1, before=before, figures_from=old, trusted_s=trusted,
+                                 stop_limits=(lim.max_tangential_acceleration, lim.max_jerk))
             self._undo = (self.planner, self.stream, self.gen, self.feed_scale, self.held, list(self._history))
             self.planner, self.stream, self._rest = planner, stream, iter(stream)
             self.gen = self.gen + 1 if gen is None else int(gen)

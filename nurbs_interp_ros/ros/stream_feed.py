@@ -53,8 +53,8 @@ class ChunkFeed:
 
     # Re-timing latencies [s] (request -> first re-timed chunk here) per kind, no faster than the
     # running plan or faster, as seen by the feeds of this process (its jobs one by one); until
-    # seen, what they took on this 2-core machine with the nodes running (bench section 9).
-    latency_s = {"slower": 0.1, "faster": 0.3}
+    # seen, about what they took on this 2-core machine with the nodes running (bench section 9).
+    latency_s = {"slower": 0.1, "faster": 0.1}
 
     def __init__(self, job, start: int, max_ahead: int = 2000, wait_s: float = 0.5):
         self.job, self.start, self.max_ahead, self.wait_s = job, int(start), int(max_ahead), wait_s
@@ -67,6 +67,7 @@ class ChunkFeed:
         self._gen = 0             # the plan's generation streamed (one more per re-timing)
         self._gen_asked = 0       # the latest generation asked for
         self._pending = None      # the re-timing asked for, until its first chunk is spliced in
+        self._deferred = None     # a re-timing waiting for rows as far ahead as its lead (below)
         self.spliced: dict[int, int] = {}   # generation -> its first curve setpoint index
         self.retries = 0          # re-timings asked for again because the first came too late
         self.scale_streamed = float(getattr(job, "feed_scale", 1.0))   # the feed scale streamed
@@ -107,6 +108,7 @@ class ChunkFeed:
         return k, q[None, :], qd[None, :], pen[None, :], feed[None, :]
 
     def _push(self, rows, gen: int) -> bool:
+        ask = None
         with self._cv:
             while self._ready - self._read > self.max_ahead and not self._closed and gen == self._gen:
                 self._cv.wait(self.wait_s)
@@ -117,8 +119,14 @@ class ChunkFeed:
             if len(rows[1]):
                 self._rows.append(rows)
                 self._ready += len(rows[1])
+            d = self._deferred
+            if d is not None and self._read + d["lead"] <= self._ready - 1:
+                self._deferred = None
+                ask = self._ask(self._read + d["lead"], d["scale"], d["lead"], d["gen"])
             self._cv.notify_all()
-            return True
+        if ask is not None:
+            self.job.retime(*ask)
+        return True
 
     def _produce(self) -> None:
         from nurbs_interp_ros.robot.job import REJECTIONS
@@ -171,6 +179,12 @@ class ChunkFeed:
             self.held_row = self._rows[-1][1][-1], self._rows[-1][3][-1], self._rows[-1][4][-1]
         else:
             self.done = True
+            d, self._deferred = self._deferred, None
+            listener = getattr(self.job, "listener", None)
+            if d is not None and listener is not None:   # the rows never reached its lead
+                listener("retime_refused", {"gen": d["gen"], "index": None, "reason": (
+                    "the job ends before the change could apply (fewer setpoints left than it "
+                    "takes to re-time)")})
 
     # -- streamer --------------------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -217,28 +231,43 @@ class ChunkFeed:
         the re-timed ones arrive; if the streamer has passed k by then, the re-timing is asked
         for again further ahead (by 3 x what it took, at least twice as far) within the rows it
         still has, so the stream does not wait for a slow re-timing - unless it runs out of
-        rows: then it waits at the last one (the sim's jitter buffer covers such a pause). Returns the curve setpoint index re-timed
-        after, or None if k is not in the rows known (nothing sent)."""
+        rows: then it waits at the last one (the sim's jitter buffer covers such a pause). If k
+        is beyond the rows there are, the re-timing waits until the rows reach that far ahead of
+        the stream (once asked, the planning process plans no more of the running plan's rows).
+        Returns the curve setpoint index re-timed after (asked for), or None if there is none
+        (nothing sent)."""
         i = k - self.start
         with self._cv:
             if self.trouble or self._closed:
                 return None                            # (a pending re-timing is superseded)
+            self._deferred = None                      # (a deferred one is superseded too)
             if self.held:
                 if i < self._ready or i <= self._read:
                     return None
             else:
-                i = min(i, self._ready - 1)            # no further than the rows there are
                 if i <= self._read:
                     return None
-                if self.done and self._ready - i <= self.job.horizon.setpoints:
+                if self.done and self._ready - min(i, self._ready - 1) <= self.job.horizon.setpoints:
                     return None                        # the job ends within a stop's horizon
+                if i > self._ready - 1 and not self.done:
+                    # fewer rows ahead than the lead: once the planning process switches to the
+                    # re-timing no more of these rows come, so asking now, at the last row, would
+                    # leave the stream waiting there; ask once the rows reach that far ahead
+                    self._gen_asked += 1
+                    self._deferred = {"gen": self._gen_asked, "scale": float(feed_scale),
+                                      "lead": i - self._read}
+                    return i
+                i = min(i, self._ready - 1)
             ask = self._ask(i, float(feed_scale), max(i - self._read, 1))
         self.job.retime(*ask)
         return i
 
-    def _ask(self, i: int, scale: float, lead: int) -> tuple:
-        """(under the lock) The re-timing after row i: the next generation, the state there."""
-        self._gen_asked += 1
+    def _ask(self, i: int, scale: float, lead: int, gen: int | None = None) -> tuple:
+        """(under the lock) The re-timing after row i: the next generation (or ``gen``, reserved
+        by a deferred one), the state there."""
+        if gen is None:
+            self._gen_asked += 1
+            gen = self._gen_asked
         if self.held and i >= self._ready:
             q, _, f = self.held_row
             before = (q, q)
@@ -248,9 +277,9 @@ class ChunkFeed:
             before = (self._row(i - 1)[0] if i > 0 else q_i, q_i)
             sc = self.job.scale
             state = (float(f[0]), float(f[1]) / sc, max(float(f[2]) / sc, 0.0), float(f[3]) / sc, float(f[4]) / sc)
-        self._pending = {"gen": self._gen_asked, "i": i, "scale": scale, "lead": lead, "tries": 1,
+        self._pending = {"gen": gen, "i": i, "scale": scale, "lead": lead, "tries": 1,
                          "t": time.monotonic(), "kind": self._kind(scale)}
-        return i, scale, self._gen_asked, state, before
+        return i, scale, gen, state, before
 
     def _retime_refused(self, info: dict) -> None:
         """The planning process refused the re-timing asked for: the plan goes on as it was."""
