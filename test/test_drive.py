@@ -416,15 +416,16 @@ def test_a_stream_resumed_after_a_gap_then_lost_stops_within_the_limits(q, cut, 
     if k + gap + played >= len(q):
         return
     drv = make(tol=0.0)
-    outs = stream(drv, q[:k])
-    now = lambda i: i * T_NS + 3_000_000            # noqa: E731 - cycle i's time
+    t0 = 1_797_893_767_709_421_968                # stamps as the nodes have them (ns since 1970)
+    outs = stream(drv, q[:k], t0_ns=t0)
+    now = lambda i: t0 + i * T_NS + 3_000_000       # noqa: E731 - cycle i's time
     i = k
     for _ in range(gap):
         outs.append(drv.cycle(now(i), outs[-1].q_cmd))
         i += 1
     for _ in range(played):
-        outs.append(drv.cycle(now(i), outs[-1].q_cmd, (i * T_NS, q[i])))
-        assert outs[-1].played_stamp_ns == i * T_NS
+        outs.append(drv.cycle(now(i), outs[-1].q_cmd, (t0 + i * T_NS, q[i])))
+        assert outs[-1].played_stamp_ns == t0 + i * T_NS
         i += 1
     resumed = len(outs)
     for _ in range(600):

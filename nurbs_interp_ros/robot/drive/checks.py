@@ -209,11 +209,12 @@ class SetpointChecker:
         """(q, v, a), each (n,), of the stream at its newest setpoint: the quadratic through the
         last three played setpoints on their stamps (the checked derivatives, so within the
         limits; the rest history before a stream's first setpoints)."""
-        t = self._t * 1e-9
-        d01 = (self._q[0] - self._q[1]) / (t[0] - t[1])
-        d12 = (self._q[1] - self._q[2]) / (t[1] - t[2])
-        dd = (d01 - d12) / (t[0] - t[2])
-        return self._q[0].copy(), d01 + dd * (t[0] - t[1]), 2.0 * dd
+        s = (self._t[0] - self._t) * 1e-9          # seconds before the newest stamp (in ns first:
+        q = self._q                                  # absolute stamps as float lose ~0.4 us)
+        d01 = (q[0] - q[1]) / s[1]
+        d12 = (q[1] - q[2]) / (s[2] - s[1])
+        dd = (d01 - d12) / s[2]
+        return q[0].copy(), d01 + dd * s[1], 2.0 * dd
 
     def check(self, stamp_ns: int, q: np.ndarray) -> Violation | None:
         """Checks of setpoint ``q`` (n,) at ``stamp_ns`` against the stream so far (no change)."""
