@@ -577,3 +577,18 @@ def test_holding_a_stream_that_ends_at_rest_keeps_the_limits(a):
     assert drv.status().fault is None and drv.status().last_stop.cause == "stream_end"
     with pytest.raises(ValueError, match="rest_velocity 0.004 rad/s and rest_acceleration 1.0"):
         make(rest_velocity=0.004, rest_acceleration=1.0)
+
+
+@pytest.mark.parametrize("t0", [0, 1_797_893_767_709_421_968])
+def test_the_stream_state_is_the_quadratic_through_the_last_setpoints(t0):
+    """Oracle: a quadratic sampled on the stamps (a gap between two); with stamps as the nodes
+    have them (ns since 1970) too, where differences of float seconds would lose ~0.4 us."""
+    from nurbs_interp_ros.robot.drive.checks import SetpointChecker
+    v0, a0 = np.linspace(-2.0, 2.0, 6), np.linspace(5.0, -5.0, 6)
+    chk = SetpointChecker(LIM)
+    for k in (0, 1, 3):                                  # setpoint 2 missing
+        t = k * T
+        chk.accept(t0 + k * T_NS, Q0 + v0 * t + 0.5 * a0 * t * t)
+    q, v, a = chk.state()
+    np.testing.assert_allclose(v, v0 + a0 * 3 * T, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a, a0, rtol=0, atol=1e-6)
