@@ -121,12 +121,12 @@ class JointStream:
         # A re-timing (feed hold, override, resume) runs over a path the running plan has checked
         # up to ``trusted_s``: there every position-dependent check (reachability, joint position
         # limits, manipulability) has passed, so a chunk whose own setpoints are checked (joint
-        # velocity and acceleration at the new timing too) may go out before the horizon beyond it
-        # is, as long as a stop's distance (``horizon_distance``, at the new cap) after it stays
-        # within trusted_s: a problem found later still leaves room for the path stop before it.
-        # ``stop_limits`` (A, J of the path) give the stop's actual distance from a chunk's end
-        # state (:func:`path_stop_distance`, as ros.setpoints.PathStop stops); without them the
-        # horizon's bound from the cap.
+        # velocity and acceleration at the new timing too) may go out as long as the path stop
+        # from its last setpoint stays within trusted_s, or within its own checks beyond it: a
+        # problem found later still leaves room for the path stop before it. ``stop_limits``
+        # (A, J of the path; given for a re-timing) make that the stop's actual distance
+        # (:func:`path_stop_distance`, as ros.setpoints.PathStop stops); without them a chunk
+        # waits for ``horizon`` setpoints and ``horizon_distance`` of checks beyond it.
         self.trusted_s, self.trusted_releases = float(trusted_s), 0
         self.stop_limits = stop_limits
         # called every INTERRUPT_EVERY setpoints of IK (ros.stream_worker: a message from the
@@ -233,8 +233,8 @@ class JointStream:
         self.checked_s = self._s_at(pending, upto - 1)      # the path is checked up to here
 
     def _release(self, pending: _Pending, final: bool):
-        """Hand on the chunks whose setpoints are checked ``horizon`` beyond their last one (or,
-        for a re-timing, checked themselves and within ``trusted_s``, see __init__)."""
+        """Hand on the chunks whose setpoints are checked ``horizon`` beyond their last one (a
+        re-timing: a path stop's actual distance beyond it, or within ``trusted_s``; __init__)."""
         while pending.chunks:
             head = pending.chunks[0]
             end = head.k0 + len(head)
@@ -242,11 +242,12 @@ class JointStream:
             if not final:
                 s_end = float(head.samples.s[-1])
                 s_checked = self._s_at(pending, pending.checked - 1) if ahead >= 0 else -np.inf
+                stop = self._stop_distance(head)
                 if self.stop_limits is None:          # a job's plan: the horizon's bound
-                    full = ahead >= self.horizon and s_checked - s_end >= self.horizon_distance
+                    full = ahead >= self.horizon and s_checked - s_end >= stop
                 else:                                 # a re-timed plan: the stop's own distance
-                    full = ahead >= 0 and s_checked - s_end >= self._stop_distance(head)
-                trusted = ahead >= 0 and s_end + self._stop_distance(head) <= self.trusted_s
+                    full = ahead >= 0 and s_checked - s_end >= stop
+                trusted = ahead >= 0 and s_end + stop <= self.trusted_s
                 if not (full or trusted):
                     break
                 if not full:

@@ -39,8 +39,8 @@ FIRST_CHUNK = 100
 # Setpoints per chunk after the first: the planning process reads the node's messages (a feed
 # override, a hold) between chunks, so a chunk's IK time (~60 us per setpoint) bounds the reaction.
 CHUNK = 100
-# Setpoints of the first chunk after a re-timing (feed override, hold, resume): handed on once it
-# and a path stop's horizon beyond it are solved and checked.
+# Setpoints of the first chunk after a re-timing (feed override, hold, resume): handed on once its
+# own setpoints are checked and a path stop from its last one lies on checked path (stream_ik).
 RETIME_FIRST_CHUNK = 20
 # The job's curve pieces (core.curve_pieces.PieceCache) are kept this many seconds of motion at the
 # document's feedrate behind the planning position: a re-timing (at most ~2 s of setpoints behind

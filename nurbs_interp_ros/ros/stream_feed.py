@@ -244,20 +244,20 @@ class ChunkFeed:
             if self.held:
                 if i < self._ready or i <= self._read:
                     return None
-            else:
-                if i <= self._read:
-                    return None
-                if self.done and self._ready - min(i, self._ready - 1) <= self.job.horizon.setpoints:
-                    return None                        # the job ends within a stop's horizon
-                if i > self._ready - 1 and not self.done:
-                    # fewer rows ahead than the lead: once the planning process switches to the
-                    # re-timing no more of these rows come, so asking now, at the last row, would
-                    # leave the stream waiting there; ask once the rows reach that far ahead
-                    self._gen_asked += 1
-                    self._deferred = {"gen": self._gen_asked, "scale": float(feed_scale),
-                                      "lead": i - self._read}
-                    return i
+            elif i <= self._read:
+                return None
+            elif self.done:                            # the plan is complete: within its rows
                 i = min(i, self._ready - 1)
+                if self._ready - i <= self.job.horizon.setpoints:
+                    return None                        # the job ends within a stop's horizon
+            elif i > self._ready - 1:
+                # fewer rows ahead than the lead: once the planning process switches to the
+                # re-timing no more of these rows come, so asking now, at the last row, would
+                # leave the stream waiting there; ask once the rows reach that far ahead
+                self._gen_asked += 1
+                self._deferred = {"gen": self._gen_asked, "scale": float(feed_scale),
+                                  "lead": i - self._read}
+                return i
             ask = self._ask(i, float(feed_scale), max(i - self._read, 1))
         self.job.retime(*ask)
         return i
