@@ -4,6 +4,7 @@ streamer reads it, re-timed mid-curve. Checked on the streamed rows themselves: 
 the document's limits at every setpoint (the feed rows, and divided differences of s), the path
 unchanged (FK of the streamed joints on the curve), the exact end at u = 1 with v = 0, joint
 velocity and acceleration within the limits (divided differences of the streamed joints)."""
+import contextlib
 import time
 
 import numpy as np
@@ -48,15 +49,37 @@ def wait_spliced(feed, timeout=30.0):
         time.sleep(0.0005)
 
 
+@contextlib.contextmanager
+def job_feed(robot, doc, feed_scale=1.0):
+    """A windowed job of ``doc`` and its ChunkFeed (closed after)."""
+    job = start_stream_job(doc, planner_config(), CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik),
+                           feed_scale=feed_scale)
+    feed = ChunkFeed(job, start=0)
+    try:
+        yield job, feed
+    finally:
+        feed.close()
+        job.close()
+
+
+def read_to_end(feed, rows, k):
+    """Rows k .. the end appended to ``rows``."""
+    while k < len(feed):
+        rows.append(feed.get(k))
+        k += 1
+
+
+def assert_below(v, first, scale, doc):
+    """After a change's jerk-limited transition (300 setpoints), v stays under the new cap."""
+    assert np.max(v[first + 300:first + 800]) <= scale * doc.limits.feedrate * 1e-3 * TOL
+
+
 def stream(doc, robot, actions, feed_scale=1.0, hold_rows=300, limit=40_000):
     """Read every row; ``actions``: {curve setpoint index: feed scale} applied when the reader is
     there (re-timed after index + 20, the node's reaction); 0 holds, then resumes at the next
     action's scale after ``hold_rows`` held rows."""
-    job = start_stream_job(doc, planner_config(), CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik),
-                           feed_scale=feed_scale)
-    feed = ChunkFeed(job, start=0)
     rows, held_since, pending = [], None, dict(actions)
-    try:
+    with job_feed(robot, doc, feed_scale) as (job, feed):
         k = 0
         while k < len(feed) and k < limit:
             if k in pending:
@@ -72,9 +95,6 @@ def stream(doc, robot, actions, feed_scale=1.0, hold_rows=300, limit=40_000):
                 held_since = None
             rows.append(feed.get(k))
             k += 1
-    finally:
-        feed.close()
-        job.close()
     assert feed.trouble is None, feed.trouble
     return job, rows
 
@@ -133,10 +153,8 @@ def test_a_hold_within_the_final_stop_horizon_is_refused_and_the_job_ends(robot,
     """Within a path stop's horizon of the curve's end (the plan complete) a re-timing is refused:
     the job ends as planned, exactly at u = 1 with v = 0."""
     n = len(stream(butterfly_doc, robot, {})[1])
-    job = start_stream_job(butterfly_doc, planner_config(), CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik))
-    feed = ChunkFeed(job, start=0)
     rows = []
-    try:
+    with job_feed(robot, butterfly_doc) as (job, feed):
         k = 0
         while k < len(feed):
             if k == n - 60:
@@ -144,9 +162,6 @@ def test_a_hold_within_the_final_stop_horizon_is_refused_and_the_job_ends(robot,
                 assert feed.done and feed.retime(k + 20, 0.0) is None
             rows.append(feed.get(k))
             k += 1
-    finally:
-        feed.close()
-        job.close()
     check_rows(butterfly_doc, robot, rows, [1.0])
     assert len(rows) == n and not feed.held
 
@@ -166,13 +181,10 @@ def test_a_re_timing_that_arrives_too_late_is_asked_again_further_ahead(robot, b
     """The stream never waits for a slow re-timing: the old rows go on, and a re-timing whose first
     chunk comes after the streamer passed its setpoint is asked for again further ahead (here
     made late on purpose: its request is held back until the reader has passed it)."""
-    job = start_stream_job(butterfly_doc, planner_config(), CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik))
-    feed = ChunkFeed(job, start=0)
-    held_back = []
-    real = job.retime
-    job.retime = lambda *a, **kw: held_back.append((a, kw)) if not held_back else real(*a, **kw)
-    rows = []
-    try:
+    held_back, rows = [], []
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        real = job.retime
+        job.retime = lambda *a, **kw: held_back.append((a, kw)) if not held_back else real(*a, **kw)
         for k in range(800):
             rows.append(feed.get(k))
         wait_rows(feed, 1000)
@@ -182,43 +194,27 @@ def test_a_re_timing_that_arrives_too_late_is_asked_again_further_ahead(robot, b
         a, kw = held_back[0]
         real(*a, **kw)
         wait_spliced(feed)
-        k = 830
-        while k < len(feed):
-            rows.append(feed.get(k))
-            k += 1
-    finally:
-        feed.close()
-        job.close()
+        read_to_end(feed, rows, 830)
     assert feed.trouble is None, feed.trouble
     assert feed.retries >= 1 and min(feed.spliced.values()) > 830
     u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
-    first = min(feed.spliced.values())
-    assert np.max(v[first + 300:first + 800]) <= 0.5 * butterfly_doc.limits.feedrate * 1e-3 * TOL
+    assert_below(v, min(feed.spliced.values()), 0.5, butterfly_doc)
 
 
 def test_a_re_timing_beyond_the_rows_there_are_waits_for_them(robot, butterfly_doc):
     """Asked for further ahead than the rows planned so far, a re-timing is sent only once the rows
     reach that far ahead of the reader: once the planning process switches to it, no more of the
     running plan's rows come, so asking at the last row would leave the stream waiting there."""
-    job = start_stream_job(butterfly_doc, planner_config(), CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik))
-    feed = ChunkFeed(job, start=0)
-    asked = []
-    real = job.retime
-    job.retime = lambda i, *a, **kw: (asked.append((i, feed._ready)), real(i, *a, **kw))[1]
-    rows = []
-    try:
+    asked, rows = [], []
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        real = job.retime
+        job.retime = lambda i, *a, **kw: (asked.append((i, feed._ready)), real(i, *a, **kw))[1]
         assert not feed.available(700)
         assert feed.retime(700, 0.5) == 700 and asked == []      # waits: rows up to 700 not there yet
         rows.append(feed.get(0))
         wait_rows(feed, 701)
         wait_spliced(feed)
-        k = 1
-        while k < len(feed):
-            rows.append(feed.get(k))
-            k += 1
-    finally:
-        feed.close()
-        job.close()
+        read_to_end(feed, rows, 1)
     assert feed.trouble is None, feed.trouble
     assert len(asked) == 1
     index, ready = asked[0]
@@ -226,7 +222,7 @@ def test_a_re_timing_beyond_the_rows_there_are_waits_for_them(robot, butterfly_d
     first = min(feed.spliced.values())
     assert first == index + 1
     u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
-    assert np.max(v[first + 300:first + 800]) <= 0.5 * butterfly_doc.limits.feedrate * 1e-3 * TOL
+    assert_below(v, first, 0.5, butterfly_doc)
 
 
 def test_a_faster_re_timing_goes_out_once_its_own_rows_are_checked(robot, butterfly_doc):
@@ -234,23 +230,15 @@ def test_a_faster_re_timing_goes_out_once_its_own_rows_are_checked(robot, butter
     the running plan has checked the path far enough ahead (every position-dependent check) that
     a stop from each of them (its actual distance) stays on it; their joint velocity and
     acceleration at the faster timing are checked before they go out (check_rows: at every row)."""
-    job = start_stream_job(butterfly_doc, planner_config(), CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik))
-    feed = ChunkFeed(job, start=0)
     rows = []
-    try:
+    with job_feed(robot, butterfly_doc) as (job, feed):
         for k in range(600):
             rows.append(feed.get(k))
         wait_rows(feed, 1500)
         first_stream = job.stream
         retime(feed, 620, 1.5)
         retimed = job.stream
-        k = 600
-        while k < len(feed):
-            rows.append(feed.get(k))
-            k += 1
-    finally:
-        feed.close()
-        job.close()
+        read_to_end(feed, rows, 600)
     assert feed.trouble is None, feed.trouble
     assert retimed is not first_stream and retimed.trusted_releases >= 1
     check_rows(butterfly_doc, robot, rows, [1.5])
