@@ -112,6 +112,7 @@ class JointStream:
         self.limits, self.period, self.scale, self.placement = limits, float(period), float(scale_to_m), placement
         self.horizon, self.horizon_distance = int(horizon), float(horizon_distance)
         self.q_prev = np.array(robot.home if q_start is None else q_start, float)
+        self.q_prev2 = self.q_prev.copy()     # the one before (the IK's warm start extrapolates)
         self.lo, self.hi = effective_position_limits(robot, limits)
         self.vmax = robot.velocity_limit * limits.velocity_scale
         self.amax = np.asarray(limits.acceleration, float)
@@ -135,7 +136,7 @@ class JointStream:
         self.checked_s = -np.inf
         if before is not None:        # a continuation (re-timing): the two setpoints before it
             self._q_before2, self._q_before = (np.array(q, float) for q in before)
-            self.q_prev = self._q_before.copy()
+            self.q_prev, self.q_prev2 = self._q_before.copy(), self._q_before2.copy()
         self._max_v = np.zeros(6)
         self._max_a = np.zeros(6)
         self._min_man, self._max_pe, self._max_re, self._its, self._n = np.inf, 0.0, 0.0, 0.0, 0
@@ -160,7 +161,8 @@ class JointStream:
                 self.interrupt()                 # may raise: the caller drops this stream
             g = k0 + i
             target = pin.SE3(self.rotation, targets[i])
-            res = self.ik.solve(target, self.q_prev, cfg.first_max_iterations if g == 0 else None)
+            res = self.ik.solve(target, 2.0 * self.q_prev - self.q_prev2,   # see PenIk.solve_path
+                                cfg.first_max_iterations if g == 0 else None)
             if not res.converged and g > 0:      # retry harder before giving up
                 res = self.ik.solve(target, res.q, cfg.first_max_iterations)
             if not res.converged:
@@ -174,7 +176,7 @@ class JointStream:
                     f"{res.position_error:.3g} m / {res.rotation_error:.3g} rad")
             qs[i], pe[i], re_[i], its[i], man[i] = (res.q, res.position_error, res.rotation_error,
                                                       res.iterations, res.manipulability)
-            self.q_prev = res.q
+            self.q_prev2, self.q_prev = self.q_prev, res.q
         return JointChunk(k0, sc.t, qs, targets, sc, pe, re_, its, man, bool(sc.last))
 
     # -- the plan check ------------------------------------------------------------------------------
