@@ -110,7 +110,11 @@ class ChunkFeed:
     def _push(self, rows, gen: int) -> bool:
         ask = None
         with self._cv:
-            while self._ready - self._read > self.max_ahead and not self._closed and gen == self._gen:
+            # at most max_ahead rows ahead of the streamer - unless a re-timing is pending: its
+            # reply and first chunk come through the pipe behind the chunks sent before it, so
+            # those are taken at once (the rows after the re-timed setpoint go at the splice)
+            while (self._ready - self._read > self.max_ahead and not self._closed and gen == self._gen
+                   and self._pending is None):
                 self._cv.wait(self.wait_s)
             if self._closed:
                 return False
@@ -279,6 +283,7 @@ class ChunkFeed:
             state = (float(f[0]), float(f[1]) / sc, max(float(f[2]) / sc, 0.0), float(f[3]) / sc, float(f[4]) / sc)
         self._pending = {"gen": gen, "i": i, "scale": scale, "lead": lead, "tries": 1,
                          "t": time.monotonic(), "kind": self._kind(scale)}
+        self._cv.notify_all()                          # a producer waiting in _push goes on
         return i, scale, gen, state, before
 
     def _retime_refused(self, info: dict) -> None:
