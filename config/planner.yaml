@@ -25,7 +25,7 @@
     state_timeout: 10.0            # wait this long for joint_states and a joint_setpoints subscriber [s]
     feedback_settle: 0.3           # tool_pose collected after the last setpoint stamp [s]
     feedback_timeout: 1.0          # a job fails (robot feedback lost) when joint_states stop this long (a loaded shared machine stalls the sim's loop for up to ~0.5 s; real-time: 0.05) [s]
-    confirm_timeout: 1.0           # wait at most this long beyond feedback_settle for the sim to confirm the last setpoint [s]
+    confirm_timeout: 1.0           # wait at most this long beyond feedback_settle, on the sim's clock, for the sim to confirm the last setpoint [s]
     end_tolerance: 0.0001          # done only if the measured pen tip ends within this distance of C(1) [m]
     diagnostics_period: 1.0        # /diagnostics period (also published on every status) [s]
     shutdown_timeout: 4.0          # on SIGINT/SIGTERM: the running job's stop and its status within this (below launch's 5 s sigterm_timeout), else the job fails and the exit code is 1 [s]

@@ -67,6 +67,10 @@ def job_result(robot, doc, n_curve: int | None, feedback, placement, rec: Stream
         ce["sim_held_cycles"] = int(drive["held_cycles"] - drive0["held_cycles"])
         ce["sim_skipped_late"] = int(drive["skipped_late"] - drive0["skipped_late"])
         ce["sim_received"] = int(drive["received"] - drive0["received"])
+    if drive.get("stamp_ns") is not None and drive.get("published_through_ns") is not None:
+        # how far the sim's clock ran behind the system clock at its last drive_status (a sim
+        # that cannot keep up plays every setpoint later: confirm_end waits on its clock)
+        ce["sim_clock_behind_ms"] = (int(drive["stamp_ns"]) - int(drive["published_through_ns"])) * 1e-6
     last = rec.last
     fk = None if last is None else last[3]
     return dict(

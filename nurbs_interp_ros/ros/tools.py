@@ -245,7 +245,8 @@ def demo_main(argv=None) -> int:
               f"{final['contour_error_rms_mm']:.4f} mm (report: {rep.get('contour_error_max_mm')})")
         print(f"  setpoints streamed {final['setpoints']}, received by sim "
               f"{final.get('sim_received')}, held cycles {final.get('sim_held_cycles')}, "
-              f"skipped late {final.get('sim_skipped_late')}")
+              f"skipped late {final.get('sim_skipped_late')}, sim clock behind "
+              f"{final.get('sim_clock_behind_ms') or 0:.0f} ms")
         print(f"  planner period error p50 {pe.get('p50', 0):.3f} / p99 {pe.get('p99', 0):.3f} / "
               f"max {pe.get('max', 0):.3f} ms; recorded {rep['setpoints_recorded']} setpoints; "
               f"sim overruns {d.get('overruns')}")

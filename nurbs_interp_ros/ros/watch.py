@@ -14,7 +14,9 @@ the end of a job. It returns a failure reason, or None:
 
 ``confirm_end`` waits for the sim to confirm a finished stream: drive_status
 ``last_played_stamp_ns`` equal to the last streamed stamp and, for a job that ran to the end,
-the measured pen tip (tool_pose) at C(1) within ``end_tolerance`` [m].
+the measured pen tip (tool_pose) at C(1) within ``end_tolerance`` [m]. Its deadline is on the
+sim's own clock (drive_status ``published_through_ns``): a sim that cannot keep up with real
+time on a loaded machine plays every setpoint, later, and is waited for while its clock advances.
 """
 from __future__ import annotations
 
@@ -115,27 +117,47 @@ class Confirmation:
     end_error_m: float | None = None
 
 
+def sim_clock_ns(drive: dict) -> int | None:
+    """The sim's own time [ns, system clock] as of its last drive_status: the nominal time of
+    the last cycle whose joint_states and tool_pose it had published (``published_through_ns``;
+    None: not reported). A sim that cannot keep up with real time runs behind the wall clock and
+    plays every setpoint later, on its own clock."""
+    t = drive.get("published_through_ns")
+    return int(t) if t is not None else None
+
+
 def confirm_end(feedback, watch: RobotWatch, last_stamp_ns: int, settle_until_ns: int,
                 timeout_ns: int, c1: np.ndarray | None, end_tolerance: float,
                 poll_s: float = 0.005) -> Confirmation:
-    """Wait until the system clock passes ``settle_until_ns`` and the sim played
-    ``last_stamp_ns``, at most ``timeout_ns`` beyond ``settle_until_ns``; a watch failure ends
-    the wait at once. Then, if ``c1`` (3,) is given, the last tool_pose must be within
-    ``end_tolerance`` [m] of it."""
+    """Wait until the sim played ``last_stamp_ns`` and both the system clock and the sim's own
+    clock (``sim_clock_ns``) passed ``settle_until_ns``. Not confirmed once the sim's clock
+    passed ``settle_until_ns + timeout_ns`` without it (a sim that runs late is waited for as
+    long as its clock advances), or once its clock stood still for ``timeout_ns`` of wall time
+    after that deadline; a watch failure ends the wait at once. Then, if ``c1`` (3,) is given,
+    the last tool_pose must be within ``end_tolerance`` [m] of it."""
     deadline = settle_until_ns + timeout_ns
     played = None
+    seen_sim, seen_at = None, time.monotonic_ns()
     while True:
         why = watch.check()
         if why is not None:
             return Confirmation(why, feedback.drive.get("last_played_stamp_ns"))
         played = feedback.drive.get("last_played_stamp_ns")
         now = time.time_ns()
-        if now >= settle_until_ns and played == last_stamp_ns:
+        sim = sim_clock_ns(feedback.drive)
+        if sim != seen_sim:
+            seen_sim, seen_at = sim, time.monotonic_ns()
+        sim_now = now if sim is None else sim
+        if min(now, sim_now) >= settle_until_ns and played == last_stamp_ns:
             break
-        if now >= deadline:
+        stalled = time.monotonic_ns() - seen_at >= timeout_ns
+        if sim_now >= deadline or (now >= deadline and (sim is None or stalled)):
             what = ("no drive_status with last_played_stamp_ns" if played is None else
                     f"the sim's last played setpoint is stamped {played}, "
                     f"{(last_stamp_ns - played) * 1e-6:.0f} ms before the last one sent")
+            if sim is not None and sim_now < deadline:
+                what += (f"; the sim's clock stood still for {timeout_ns * 1e-9:g} s at "
+                         f"{(now - sim_now) * 1e-6:.0f} ms behind the system clock")
             return Confirmation(f"not confirmed: {what} (stamp {last_stamp_ns})", played)
         time.sleep(poll_s)
     if c1 is None:
