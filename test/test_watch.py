@@ -143,3 +143,16 @@ def test_a_sim_clock_that_stands_still_ends_the_wait():
         th.join()
     assert conf.failure.startswith("not confirmed: the sim's last played setpoint is stamped 900")
     assert "the sim's clock stood still for 0.1 s" in conf.failure
+
+
+def test_a_sim_that_shut_down_after_playing_the_last_setpoint_is_confirmed():
+    # its clock stops (no more drive_status) before settle_until: the wall clock settles it
+    fb = FakeFeedback(tip=np.zeros(3))
+    now = time.time_ns()
+    done, th = _late_sim(fb, 0, now - 100_000_000, 1000, stop_clock_at_ns=now - 50_000_000)
+    try:
+        conf = confirm_end(fb, RobotWatch(fb, 5.0), 1000, now + 100_000_000, 100_000_000, None, 1e-4)
+    finally:
+        done.set()
+        th.join()
+    assert conf.failure is None and conf.last_played_stamp_ns == 1000

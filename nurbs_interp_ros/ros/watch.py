@@ -129,8 +129,9 @@ def sim_clock_ns(drive: dict) -> int | None:
 def confirm_end(feedback, watch: RobotWatch, last_stamp_ns: int, settle_until_ns: int,
                 timeout_ns: int, c1: np.ndarray | None, end_tolerance: float,
                 poll_s: float = 0.005) -> Confirmation:
-    """Wait until the sim played ``last_stamp_ns`` and both the system clock and the sim's own
-    clock (``sim_clock_ns``) passed ``settle_until_ns``. Not confirmed once the sim's clock
+    """Wait until the sim played ``last_stamp_ns`` and the system clock passed
+    ``settle_until_ns`` (a sim that shuts down once its stream ended has no clock to wait for).
+    Not confirmed once the sim's own clock (``sim_clock_ns``, else the system clock)
     passed ``settle_until_ns + timeout_ns`` without it (a sim that runs late is waited for as
     long as its clock advances), or once its clock stood still for ``timeout_ns`` of wall time
     after that deadline; a watch failure ends the wait at once. Then, if ``c1`` (3,) is given,
@@ -148,7 +149,7 @@ def confirm_end(feedback, watch: RobotWatch, last_stamp_ns: int, settle_until_ns
         if sim != seen_sim:
             seen_sim, seen_at = sim, time.monotonic_ns()
         sim_now = now if sim is None else sim
-        if min(now, sim_now) >= settle_until_ns and played == last_stamp_ns:
+        if now >= settle_until_ns and played == last_stamp_ns:
             break
         stalled = time.monotonic_ns() - seen_at >= timeout_ns
         if sim_now >= deadline or (now >= deadline and (sim is None or stalled)):
