@@ -10,6 +10,9 @@ without DDS. At fixed curve setpoints of the butterfly a re-timing is asked for 
 * ``rows_ms``: request -> the re-timed rows are spliced in (needed within 20 ms; if later, the
   re-timing is asked for again further ahead: ``tries``, ``spliced_after``; the reader never
   waits);
+* ``to_server``, ``first_chunk``, ``back`` [ms]: where the time of the re-timing spliced in went
+  - the request in the pipe until the planning process read it, its first chunk's IK, checks and
+  release after the core plan (``plan_ms``), and that chunk back through the pipe to the splice;
 * ``reaction_ms``: request -> the first re-timed row read (published) by the 1 kHz reader: the
   message-to-first-changed-setpoint time.
 """
@@ -68,6 +71,7 @@ def _run(doc, planner_cfg, robot_cfg) -> list[dict]:
                              "reply_ms": 1e3 * (ev[0][0] - w["t"]) if ev else float("nan"),
                              "plan_ms": 1e3 * ev[0][2].get("plan_s", float("nan")) if ev else float("nan"),
                              "rows_ms": 1e3 * (w["rows"] - w["t"]),
+                             **_stages(feed.retime_timings[-1] if feed.retime_timings else {}),
                              "reaction_ms": 1e3 * (t - w["t"])})
                 waiting = None
             k += 1
@@ -76,6 +80,11 @@ def _run(doc, planner_cfg, robot_cfg) -> list[dict]:
     finally:
         feed.close()
     return rows
+
+
+def _stages(timing: dict) -> dict:
+    """The spliced re-timing's stages (ros.stream_feed.ChunkFeed.retime_timings) [ms]."""
+    return {f"{k}": timing.get(f"{k}_ms", float("nan")) for k in ("to_server", "first_chunk", "back")}
 
 
 def bench_reaction(quick: bool) -> list[dict]:

@@ -70,6 +70,9 @@ class ChunkFeed:
         self._deferred = None     # a re-timing waiting for rows as far ahead as its lead (below)
         self.spliced: dict[int, int] = {}   # generation -> its first curve setpoint index
         self.retries = 0          # re-timings asked for again because the first came too late
+        # per re-timing spliced in: where its time went [s] from the ask (planning process: in
+        # the pipe, core plan, first chunk's IK + checks; back through the pipe to the splice)
+        self.retime_timings: list[dict] = []
         self.scale_streamed = float(getattr(job, "feed_scale", 1.0))   # the feed scale streamed
         if hasattr(job, "refused_hook"):
             job.refused_hook = self._retime_refused
@@ -143,7 +146,10 @@ class ChunkFeed:
                 ask, out = None, None
                 with self._cv:                   # rows and the tail of the current generation only
                     if self._pending is not None and gen == self._pending["gen"]:
+                        t_in = time.monotonic()
                         ask = self._splice(chunk)           # the re-timing asked for: in, or again
+                        if ask is None:
+                            self._timed(getattr(chunk, "timing", None), t_in)
                     if gen == self._gen:                    # (else planned before a re-timing, or late)
                         out = [] if self._tail is None else [self._tail_row(self._tail, chunk.q[0])]
                         rows, self._tail = self._rows_of(chunk)
@@ -285,6 +291,19 @@ class ChunkFeed:
                          "t": time.monotonic(), "kind": self._kind(scale)}
         self._cv.notify_all()                          # a producer waiting in _push goes on
         return i, scale, gen, state, before
+
+    def _timed(self, timing: dict | None, t_in: float) -> None:
+        """(under the lock) The spliced re-timing's stages from its chunk's timing (monotonic
+        stamps of the planning process, ros.stream_server) and this end's splice time ``t_in``."""
+        if not timing:
+            return
+        self.retime_timings.append({
+            "to_server_ms": 1e3 * (timing["read"] - timing["sent"]),
+            "plan_ms": 1e3 * (timing["planned"] - timing["read"]),
+            "first_chunk_ms": 1e3 * (timing["out"] - timing["planned"]),
+            "back_ms": 1e3 * (t_in - timing["out"]),
+            "total_ms": 1e3 * (t_in - timing["sent"])})
+        del self.retime_timings[:-100]
 
     def _retime_refused(self, info: dict) -> None:
         """The planning process refused the re-timing asked for: the plan goes on as it was."""

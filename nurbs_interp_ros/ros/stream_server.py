@@ -10,10 +10,13 @@ import traceback
 
 __all__ = ["serve"]
 
-def _pack(chunk) -> dict:
+def _pack(chunk, timing: dict | None = None) -> dict:
+    """A chunk as it crosses the pipe; ``timing``: the first chunk of a re-timing carries where
+    its time went (see _serve_chunks)."""
     sm = chunk.samples
     return {"k0": chunk.k0, "t": chunk.t, "q": chunk.q, "targets": chunk.targets, "last": chunk.last,
-            "u": sm.u, "s": sm.s, "v": sm.v, "a": sm.a, "j": sm.j, "gen": chunk.gen, "held": chunk.held}
+            "u": sm.u, "s": sm.s, "v": sm.v, "a": sm.a, "j": sm.j, "gen": chunk.gen, "held": chunk.held,
+            "timing": timing}
 
 
 def _problem(exc: BaseException):
@@ -121,14 +124,14 @@ class _Inbox:
 
 def _serve_chunks(conn, n, job, credit: int, ik):
     """Send the job's chunks as the node takes them; re-time it when asked (feed override, hold,
-    resume: ("retime", n, index, feed_scale, gen, state, before)); while held, wait for the resume. A re-timing,
+    resume: ("retime", n, index, feed_scale, gen, state, before, sent_monotonic)); while held, wait for the resume. A re-timing,
     stop or next job arriving during the IK of a chunk interrupts it at once (_Inbox); if it then
     does not re-time the job (a refused re-timing), the plan continues from the last setpoint
     handed on, at the same feed scale and generation."""
     inbox = _Inbox(conn, n, credit)
     from nurbs_interp_ros.core.plan import PlanningError
     from nurbs_interp_ros.core.scurve import InfeasibleProfile
-    chunk, done_sent, broken, asked = None, False, False, None
+    chunk, done_sent, broken, asked, timing = None, False, False, None, None
     while True:
         if chunk is None and inbox.kept is None:
             if broken:                               # interrupted by what did not re-time it:
@@ -172,8 +175,11 @@ def _serve_chunks(conn, n, job, credit: int, ik):
             if msg[0] == "credit":
                 inbox.credit += msg[2]
             elif msg[0] == "retime":
-                _, _, i, scale, gen, state, before = msg
+                _, _, i, scale, gen, state, before, t_sent = msg
                 t0 = time.perf_counter()
+                # where a re-timing's time goes, monotonic clock (one per machine) [s]: sent by
+                # the node, read here, planned (core), first chunk out (IK + checks + release)
+                timing = {"gen": gen, "sent": t_sent, "read": time.monotonic()}
                 try:
                     info = job.retime(i, min(float(scale), job.cap), gen, state, before, ik=ik)
                 except ValueError as exc:
@@ -181,9 +187,15 @@ def _serve_chunks(conn, n, job, credit: int, ik):
                     continue
                 chunk, done_sent, broken, asked = None, False, False, (i, gen)
                 info.update(requested=float(scale), plan_s=round(time.perf_counter() - t0, 6))
+                timing["planned"] = time.monotonic()
                 conn.send((n, "retimed", info))
             continue
-        conn.send((n, "chunk", _pack(chunk)))
+        first_of_retime = timing is not None and chunk.gen == timing["gen"]
+        if first_of_retime:
+            timing["out"] = time.monotonic()
+        conn.send((n, "chunk", _pack(chunk, timing if first_of_retime else None)))
+        if first_of_retime:
+            timing = None
         inbox.credit -= 1
         chunk = None
 

@@ -190,7 +190,7 @@ class RemoteStreamJob:
     def _chunk(d: dict) -> _Chunk:
         return _Chunk(k0=d["k0"], t=d["t"], q=d["q"], targets=d["targets"], last=d["last"],
                       samples=SimpleNamespace(u=d["u"], s=d["s"], v=d["v"], a=d["a"], j=d["j"]),
-                      gen=d.get("gen", 0), held=d.get("held", False))
+                      gen=d.get("gen", 0), held=d.get("held", False), timing=d.get("timing"))
 
     def _recv(self):
         """The next message of this job (those of an earlier job are dropped); a message that
@@ -239,7 +239,7 @@ class RemoteStreamJob:
         ``state`` (u, s, v, a, j) with the joints ``before`` (at i - 1 and i), see
         robot.stream_job.StreamJob.retime; its chunks carry ``gen``."""
         self._server.send(("retime", self.number, int(i), float(feed_scale), int(gen), tuple(state),
-                           tuple(before)))
+                           tuple(before), time.monotonic()))
 
     def accepted_status(self) -> dict:
         return {"windowed": True, "horizon_setpoints": self.horizon.setpoints,
