@@ -94,9 +94,12 @@ def bench_reaction(quick: bool) -> list[dict]:
     from .config import planner_config, read_document
     from .robot.config import load_robot_config
     from .ros.stream_worker import shut_down_servers, warm_up
+    import sys
     doc = read_document(json.loads((Path(__file__).resolve().parent / "data" / "butterfly.json").read_text()))
     robot_cfg = load_robot_config()
     warm_up(robot_cfg)
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(2e-4)        # as planner_node runs (ros.planner_node.main)
     try:
         out = []
         for run in range(1 if quick else 3):
@@ -104,4 +107,5 @@ def bench_reaction(quick: bool) -> list[dict]:
                 out.append({"run": run, **row})
         return out
     finally:
+        sys.setswitchinterval(interval)
         shut_down_servers()

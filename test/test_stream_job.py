@@ -204,3 +204,56 @@ def test_a_job_shares_one_piece_cache_with_its_retimings(robot, butterfly_doc):
             assert stored is not None and stored.table is p.table and stored.s_a == p.s_a
     finally:
         job.close()
+
+
+class _CountingSource:
+    """The planner's sample chunks, counted as the joint stream takes them."""
+
+    def __init__(self, source):
+        self.source, self.taken = source, 0
+
+    def __iter__(self):
+        for sc in self.source:
+            self.taken += 1
+            yield sc
+
+
+def _retimed_rows(robot, doc, split: bool, monkeypatch, scale: float, n_rows: int):
+    """(first re-timed chunk, sample chunks the stream took for it, q of the first n_rows re-timed
+    setpoints) of the butterfly re-timed 300 setpoints behind its planning position."""
+    from nurbs_interp_ros.robot.stream_ik import JointStream
+    from nurbs_interp_ros.robot.stream_job import RETIME_FIRST_CHUNK
+    if not split:
+        monkeypatch.setattr(JointStream, "_split_first", lambda self, pending: None)
+    job = start_stream_job(doc, planner_config(), CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik))
+    try:
+        chunks = job.chunks(until_done=False)
+        for _ in range(12):
+            next(chunks)
+        i = job.last_handed_on() - 300
+        job.retime(i, scale)
+        counter = _CountingSource(job.stream.source)
+        job.stream.source = counter               # (read when the stream's generator starts)
+        first = next(chunks)
+        taken = counter.taken
+        rows = [first.q]
+        while sum(len(r) for r in rows) < n_rows:
+            rows.append(next(chunks).q)
+        assert first.k0 == i + 1 and RETIME_FIRST_CHUNK > 1
+        return first, taken, np.concatenate(rows)[:n_rows]
+    finally:
+        monkeypatch.undo()
+        job.close()
+
+
+@pytest.mark.parametrize("scale", [0.5, 1.5])
+def test_a_retimed_plan_goes_out_before_its_second_chunk_is_planned(robot, butterfly_doc, monkeypatch, scale):
+    """On path the running plan checked, the re-timed plan's first chunk goes out without its last
+    setpoint (whose acceleration check needs the next chunk), after one sample chunk's IK; the
+    setpoints are the same as when it waits for the next chunk, bit for bit."""
+    from nurbs_interp_ros.robot.stream_job import RETIME_FIRST_CHUNK
+    first, taken, q = _retimed_rows(robot, butterfly_doc, True, monkeypatch, scale, 400)
+    whole, taken_whole, q_whole = _retimed_rows(robot, butterfly_doc, False, monkeypatch, scale, 400)
+    assert len(first) == RETIME_FIRST_CHUNK - 1 and taken == 1
+    assert len(whole) == RETIME_FIRST_CHUNK and taken_whole == 2
+    assert np.array_equal(q, q_whole)

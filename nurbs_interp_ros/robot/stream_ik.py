@@ -15,7 +15,7 @@ horizon is raised before the first chunk is handed on, i.e. before any motion.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
@@ -86,6 +86,17 @@ class JointChunk:
         return int(self.t.size)
 
 
+def _rows(chunk: JointChunk, a: int, b: int, last: bool) -> JointChunk:
+    """Setpoints a .. b - 1 of ``chunk`` as a chunk of their own (its samples sliced alike)."""
+    sm = chunk.samples
+    samples = replace(sm, k0=sm.k0 + a, t=sm.t[a:b], u=sm.u[a:b], points=sm.points[a:b], s=sm.s[a:b],
+                      v=sm.v[a:b], a=sm.a[a:b], j=sm.j[a:b], last=last)
+    return replace(chunk, k0=chunk.k0 + a, t=chunk.t[a:b], q=chunk.q[a:b], targets=chunk.targets[a:b],
+                   samples=samples, position_error=chunk.position_error[a:b],
+                   rotation_error=chunk.rotation_error[a:b], iterations=chunk.iterations[a:b],
+                   manipulability=chunk.manipulability[a:b], last=last)
+
+
 class _Pending:
     """Solved setpoints not handed on yet (per sample chunk), and the check's progress."""
 
@@ -129,6 +140,7 @@ class JointStream:
         # (:func:`path_stop_distance`, as ros.setpoints.PathStop stops); without them a chunk
         # waits for ``horizon`` setpoints and ``horizon_distance`` of checks beyond it.
         self.trusted_s, self.trusted_releases = float(trusted_s), 0
+        self.released = 0             # chunks handed on
         self.stop_limits = stop_limits
         # called every INTERRUPT_EVERY setpoints of IK (ros.stream_worker: a message from the
         # node that re-times the job ends this stream's work at once by raising)
@@ -236,7 +248,12 @@ class JointStream:
 
     def _release(self, pending: _Pending, final: bool):
         """Hand on the chunks whose setpoints are checked ``horizon`` beyond their last one (a
-        re-timing: a path stop's actual distance beyond it, or within ``trusted_s``; __init__)."""
+        re-timing: a path stop's actual distance beyond it, or within ``trusted_s``; __init__).
+        A re-timed plan's first chunk goes out without its last setpoint (whose check waits for
+        the next chunk's first) when the stop from the one before lies within ``trusted_s``:
+        the stream gets the change without waiting for the next chunk's plan and IK."""
+        if not final and self.stop_limits is not None and self.released == 0:
+            self._split_first(pending)
         while pending.chunks:
             head = pending.chunks[0]
             end = head.k0 + len(head)
@@ -255,11 +272,25 @@ class JointStream:
                 if not full:
                     self.trusted_releases += 1
             pending.chunks.pop(0)
+            self.released += 1
             if not final and ahead >= self.horizon:
                 self.min_ahead = min(self.min_ahead, ahead)
                 self.min_ahead_distance = min(self.min_ahead_distance,
                                               self._s_at(pending, pending.checked - 1) - float(head.samples.s[-1]))
             yield head
+
+    def _split_first(self, pending: _Pending) -> None:
+        """(see _release) The head chunk's checked setpoints as a chunk of their own when they
+        are all but its last and the path stop from the last of them lies within trusted_s."""
+        head = pending.chunks[0]
+        m = pending.checked - head.k0                 # its setpoints checked
+        if not (1 <= m < len(head)) or len(pending.chunks) > 1:
+            return
+        sm = head.samples
+        stop = path_stop_distance(float(sm.v[m - 1]), float(sm.a[m - 1]), *self.stop_limits, self.period)
+        if float(sm.s[m - 1]) + stop > self.trusted_s:
+            return
+        pending.chunks[:1] = [_rows(head, 0, m, last=False), _rows(head, m, len(head), last=head.last)]
 
     def _stop_distance(self, chunk) -> float:
         """Path length of the stop from the chunk's last setpoint (doc units), or the horizon's."""

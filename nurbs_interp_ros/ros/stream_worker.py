@@ -31,6 +31,7 @@ from .stream_server import serve
 __all__ = ["PlanningServer", "RemoteStreamJob", "warm_up"]
 
 PRELOAD = ["numpy", "pinocchio", "nurbs_interp_ros.robot.stream_job", "nurbs_interp_ros.core.lookahead",
+           "nurbs_interp_ros.core.retime",
            "nurbs_interp_ros.ros.stream_server"]
 _CONTEXT = None
 
