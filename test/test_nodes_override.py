@@ -149,7 +149,7 @@ def test_override_steps_mid_curve(system):
     # (that each cap holds between the changes is checked on the pipeline in one process:
     # test_stream_override.py; here the limits at every setpoint, the statuses and the end)
     assert len(end["retimings"]) == 4 and all(r["reaction_ms"] > 0 for r in end["retimings"])
-    print("\noverride reactions [ms]:", [r["reaction_ms"] for r in end["retimings"]],
+    print("\noverride reactions [ms]:", [r["reaction_ms"] for r in end["retimings"]], "tries:", [r.get("tries") for r in end["retimings"]], "stages:", [r.get("stages_ms") for r in end["retimings"]],
           "plan_s:", [c["plan_s"] for c in changes])
 
 

@@ -120,6 +120,9 @@ class FeedControl:
                     r = self.pending.pop(gen)
                     r["reaction_ms"] = round((time.perf_counter() - r.pop("t_msg")) * 1e3, 3)
                     r["spliced_at"], r["tries"] = i - 1, max(feed.spliced) - gen + 1
+                    r["stages_ms"] = next(({k: round(v, 3) for k, v in t.items() if k != "gen"}
+                                           for t in reversed(feed.retime_timings)
+                                           if t["gen"] >= gen), None)
                     self.reactions.append(r)
         if self.hold and feed.held and i >= feed.held_index and not feed.announced:
             feed.announced = True

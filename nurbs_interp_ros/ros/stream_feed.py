@@ -54,7 +54,7 @@ class ChunkFeed:
     # Re-timing latencies [s] (request -> first re-timed chunk here) per kind, no faster than the
     # running plan or faster, as seen by the feeds of this process (its jobs one by one); until
     # seen, about what they took on this 2-core machine with the nodes running (bench section 9).
-    latency_s = {"slower": 0.1, "faster": 0.1}
+    latency_s = {"slower": 0.06, "faster": 0.06}
 
     def __init__(self, job, start: int, max_ahead: int = 2000, wait_s: float = 0.5):
         self.job, self.start, self.max_ahead, self.wait_s = job, int(start), int(max_ahead), wait_s
@@ -149,7 +149,7 @@ class ChunkFeed:
                         t_in = time.monotonic()
                         ask = self._splice(chunk)           # the re-timing asked for: in, or again
                         if ask is None:
-                            self._timed(getattr(chunk, "timing", None), t_in)
+                            self._timed(getattr(chunk, "timing", None), t_in, gen)
                     if gen == self._gen:                    # (else planned before a re-timing, or late)
                         out = [] if self._tail is None else [self._tail_row(self._tail, chunk.q[0])]
                         rows, self._tail = self._rows_of(chunk)
@@ -239,7 +239,7 @@ class ChunkFeed:
         """Plan the rest again after stream index ``k`` (a setpoint not streamed yet, or for a
         held job any index: it waits there) with the new feed scale. The rows after k stay until
         the re-timed ones arrive; if the streamer has passed k by then, the re-timing is asked
-        for again further ahead (by 3 x what it took, at least twice as far) within the rows it
+        for again further ahead (by 1.5 x what it took, at least twice as far) within the rows it
         still has, so the stream does not wait for a slow re-timing - unless it runs out of
         rows: then it waits at the last one (the sim's jitter buffer covers such a pause). If k
         is beyond the rows there are, the re-timing waits until the rows reach that far ahead of
@@ -292,12 +292,12 @@ class ChunkFeed:
         self._cv.notify_all()                          # a producer waiting in _push goes on
         return i, scale, gen, state, before
 
-    def _timed(self, timing: dict | None, t_in: float) -> None:
+    def _timed(self, timing: dict | None, t_in: float, gen: int) -> None:
         """(under the lock) The spliced re-timing's stages from its chunk's timing (monotonic
         stamps of the planning process, ros.stream_server) and this end's splice time ``t_in``."""
         if not timing:
             return
-        self.retime_timings.append({
+        self.retime_timings.append({"gen": gen,
             "to_server_ms": 1e3 * (timing["read"] - timing["sent"]),
             "plan_ms": 1e3 * (timing["planned"] - timing["read"]),
             "first_chunk_ms": 1e3 * (timing["out"] - timing["planned"]),
@@ -365,8 +365,11 @@ class ChunkFeed:
             seen, old = time.monotonic() - p["t"], self.latency_s[p["kind"]]
             self.latency_s[p["kind"]] = seen if old is None else max(seen, 0.7 * old + 0.3 * seen)
             return None
-        # too late: again, further ahead - by 3 x what this one took (1 setpoint per ms)
-        lead = max(2 * p["lead"], int(3e3 * (time.monotonic() - p["t"])) + p["lead"])
+        # too late: again, further ahead - 1.5 x what this one took (1 setpoint per ms), at least
+        # twice as far; the next re-timings of this kind ask that far ahead too (lead)
+        took = time.monotonic() - p["t"]
+        lead = max(2 * p["lead"], int(1.5e3 * took) + 10)
+        self.latency_s[p["kind"]] = max(self.latency_s[p["kind"]], took)
         j = self._read + lead         # (held: the held setpoint repeats up to there)
         if not self.held and j >= self._ready:   # the last row there is; at worst the streamer waits there
             j = max(self._read, self._ready - 1)
