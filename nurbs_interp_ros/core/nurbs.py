@@ -178,18 +178,21 @@ class NurbsCurve:
         ``from_left`` the span ending there (left limits).
         """
         idx = np.searchsorted(self._span_start, u, side="left" if from_left else "right") - 1
-        np.clip(idx, 0, len(self._span_start) - 1, out=idx)
-        tau = (u - self._span_start[idx])[:, None]
+        # (ufuncs and ndarray methods, not np.clip / np.take: their Python wrappers cost more
+        # than the work on the few points an arc-length quadrature or a re-timing asks for)
+        np.minimum(idx, len(self._span_start) - 1, out=idx)
+        np.maximum(idx, 0, out=idx)
+        tau = (u - self._span_start.take(idx))[:, None]
         p = self.degree
         out = np.zeros((order + 1, u.shape[0], self._coeffs.shape[2]))
         for m in range(min(order, p) + 1):
             # d^m/dtau^m sum_k c_k tau^k = sum_{k>=m} c_k k!/(k-m)! tau^(k-m), by Horner.
             table = self._horner[m]
             acc = out[m]
-            np.take(table[-1], idx, axis=0, out=acc)
+            table[-1].take(idx, axis=0, out=acc)
             for row in table[-2::-1]:
                 acc *= tau
-                acc += np.take(row, idx, axis=0)
+                acc += row.take(idx, axis=0)
         return out
 
     def derivatives(self, u, order: int = 2, extrapolate: bool = False,
@@ -202,7 +205,7 @@ class NurbsCurve:
         u = np.atleast_1d(np.asarray(u, dtype=float))
         if u.ndim != 1:
             u = u.ravel()
-        if not extrapolate and (np.any(u < 0.0) or np.any(u > 1.0) or np.any(np.isnan(u))):
+        if not extrapolate and not _within_unit(u):
             bad = u[(u < 0) | (u > 1) | np.isnan(u)][0]
             raise ValueError(f"u: must lie in [0, 1], got {bad}")
         if u.size > EVAL_CHUNK:                 # cache-sized pieces: ~1.5x faster on large N
@@ -231,7 +234,7 @@ class NurbsCurve:
         From eq. 8 in homogeneous form: C' = (A' B - A B') / B^2.
         """
         u = np.atleast_1d(np.asarray(u, dtype=float)).ravel()
-        if not extrapolate and (np.any(u < 0.0) or np.any(u > 1.0) or np.any(np.isnan(u))):
+        if not extrapolate and not _within_unit(u):
             return self.derivatives(u, 1)[1]          # raises the range error
         if u.size > EVAL_CHUNK:
             return np.concatenate([self.speed(u[i:i + EVAL_CHUNK], True)
@@ -250,6 +253,11 @@ class NurbsCurve:
                                    for i in range(0, u.size, EVAL_CHUNK)])
         d = self.derivatives(u, 2)
         return curvature_from_derivatives(d[1], d[2])
+
+
+def _within_unit(u: np.ndarray) -> bool:
+    """Every u in [0, 1] (and none NaN: a NaN minimum or maximum fails both comparisons)."""
+    return u.size == 0 or bool(u.min() >= 0.0 and u.max() <= 1.0)
 
 
 def curvature_from_derivatives(d1: np.ndarray, d2: np.ndarray) -> np.ndarray:
