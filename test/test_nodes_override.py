@@ -29,6 +29,7 @@ def system():
                                          and col.pub_hold.get_subscription_count()):
             time.sleep(0.05)
         assert col.pub_override.get_subscription_count() and col.pub_hold.get_subscription_count()
+        col.pub_command = col.node.create_publisher(ros.std_msgs.msg.String, "drive_command", 10)
         yield s
         override(col, 1.0)                     # leave the knob where the other modules expect it
 
@@ -70,7 +71,27 @@ def wait_override(col, job, s0, n_seen, timeout=10.0):
     raise AssertionError(f"no override status for {job}")
 
 
+def enabled(col, timeout=10.0):
+    """A drive left in fault by an earlier test's failure is reset, so each test stands alone
+    (its own failure, not a 'drive is in fault' rejection): operation_enabled before a job."""
+    with col.lock:
+        state = col.drive.get("state")
+    if state in (None, "operation_enabled"):
+        return
+    m = col.ros.std_msgs.msg.String()
+    m.data = "fault_reset" if state == "fault" else "enable"
+    col.pub_command.publish(m)
+    end = time.time() + timeout
+    while time.time() < end:
+        with col.lock:
+            if col.drive.get("state") == "operation_enabled":
+                return
+        time.sleep(0.01)
+    raise AssertionError(f"drive not operation_enabled after {m.data}: {col.drive.get('state')}")
+
+
 def start(col, job):
+    enabled(col)
     override(col, 1.0)                         # each test from the knob at 1.0 (it persists)
     time.sleep(0.1)
     text = json.loads(BUTTERFLY.read_text())
