@@ -73,10 +73,12 @@ def test_done_only_when_the_last_setpoint_was_played_and_the_tip_is_at_c1():
         "drive fault: r"
 
 
-def _late_sim(fb, lag_ns: int, play_at_ns: int, stamp: int, stop_clock_at_ns: int | None = None):
-    """A sim thread whose clock runs ``lag_ns`` behind the system clock (published_through_ns,
-    as in drive_status) and which plays ``stamp`` when its own clock reaches ``play_at_ns``;
-    its clock stands still from ``stop_clock_at_ns`` (sim time) on."""
+def _confirm_beside_a_sim(fb, lag_ns: int, play_at_ns: int, settle_until_ns: int, timeout_ns: int,
+                          c1=None, stop_clock_at_ns: int | None = None):
+    """confirm_end (last stamp 1000) beside a sim thread whose clock runs ``lag_ns`` behind the
+    system clock (published_through_ns, as in drive_status), which plays stamp 1000 when its own
+    clock reaches ``play_at_ns`` and whose clock stands still from ``stop_clock_at_ns`` (sim time)
+    on. Returns (the confirmation, seconds waited)."""
     import threading
     done = threading.Event()
 
@@ -87,12 +89,18 @@ def _late_sim(fb, lag_ns: int, play_at_ns: int, stamp: int, stop_clock_at_ns: in
                 sim = min(sim, stop_clock_at_ns)
             d = dict(fb.drive, published_through_ns=sim)
             if sim >= play_at_ns:
-                d["last_played_stamp_ns"] = stamp
+                d["last_played_stamp_ns"] = 1000
             fb.drive = d
             time.sleep(0.002)
     th = threading.Thread(target=run, daemon=True)
     th.start()
-    return done, th
+    try:
+        t0 = time.monotonic_ns()
+        conf = confirm_end(fb, RobotWatch(fb, 5.0), 1000, settle_until_ns, timeout_ns, c1, 1e-4)
+        return conf, (time.monotonic_ns() - t0) * 1e-9
+    finally:
+        done.set()
+        th.join()
 
 
 def test_a_sim_that_runs_late_is_waited_for_on_its_own_clock():
@@ -102,14 +110,7 @@ def test_a_sim_that_runs_late_is_waited_for_on_its_own_clock():
     now = time.time_ns()
     # the sim's clock is 300 ms behind; it plays the last setpoint at settle + 100 ms (its time),
     # i.e. 400 ms after settle on the system clock: beyond a wall deadline of 150 ms
-    done, th = _late_sim(fb, 300_000_000, now + 100_000_000, 1000)
-    try:
-        t0 = time.monotonic_ns()
-        conf = confirm_end(fb, RobotWatch(fb, 5.0), 1000, now, 150_000_000, c1, 1e-4)
-        waited = (time.monotonic_ns() - t0) * 1e-9
-    finally:
-        done.set()
-        th.join()
+    conf, waited = _confirm_beside_a_sim(fb, 300_000_000, now + 100_000_000, now, 150_000_000, c1)
     assert conf.failure is None and conf.last_played_stamp_ns == 1000
     assert waited >= 0.35
 
@@ -118,14 +119,7 @@ def test_a_late_sim_that_passes_the_deadline_on_its_clock_is_not_confirmed():
     fb = FakeFeedback(tip=np.zeros(3))
     fb.drive["last_played_stamp_ns"] = 900
     now = time.time_ns()
-    done, th = _late_sim(fb, 200_000_000, now + 10_000_000_000, 1000)   # never plays it
-    try:
-        t0 = time.monotonic_ns()
-        conf = confirm_end(fb, RobotWatch(fb, 5.0), 1000, now, 100_000_000, None, 1e-4)
-        waited = (time.monotonic_ns() - t0) * 1e-9
-    finally:
-        done.set()
-        th.join()
+    conf, waited = _confirm_beside_a_sim(fb, 200_000_000, now + 10_000_000_000, now, 100_000_000)
     assert conf.failure.startswith("not confirmed: the sim's last played setpoint is stamped 900")
     assert "stood still" not in conf.failure
     assert waited >= 0.28                     # 100 ms timeout + 200 ms lag on the sim's clock
@@ -135,12 +129,8 @@ def test_a_sim_clock_that_stands_still_ends_the_wait():
     fb = FakeFeedback(tip=np.zeros(3))
     fb.drive["last_played_stamp_ns"] = 900
     now = time.time_ns()
-    done, th = _late_sim(fb, 0, now + 10_000_000_000, 1000, stop_clock_at_ns=now - 50_000_000)
-    try:
-        conf = confirm_end(fb, RobotWatch(fb, 5.0), 1000, now, 100_000_000, None, 1e-4)
-    finally:
-        done.set()
-        th.join()
+    conf, _ = _confirm_beside_a_sim(fb, 0, now + 10_000_000_000, now, 100_000_000,
+                                    stop_clock_at_ns=now - 50_000_000)
     assert conf.failure.startswith("not confirmed: the sim's last played setpoint is stamped 900")
     assert "the sim's clock stood still for 0.1 s" in conf.failure
 
@@ -149,10 +139,6 @@ def test_a_sim_that_shut_down_after_playing_the_last_setpoint_is_confirmed():
     # its clock stops (no more drive_status) before settle_until: the wall clock settles it
     fb = FakeFeedback(tip=np.zeros(3))
     now = time.time_ns()
-    done, th = _late_sim(fb, 0, now - 100_000_000, 1000, stop_clock_at_ns=now - 50_000_000)
-    try:
-        conf = confirm_end(fb, RobotWatch(fb, 5.0), 1000, now + 100_000_000, 100_000_000, None, 1e-4)
-    finally:
-        done.set()
-        th.join()
+    conf, _ = _confirm_beside_a_sim(fb, 0, now - 100_000_000, now + 100_000_000, 100_000_000,
+                                    stop_clock_at_ns=now - 50_000_000)
     assert conf.failure is None and conf.last_played_stamp_ns == 1000
