@@ -242,3 +242,44 @@ def test_a_faster_re_timing_goes_out_once_its_own_rows_are_checked(robot, butter
     assert feed.trouble is None, feed.trouble
     assert retimed is not first_stream and retimed.trusted_releases >= 1
     check_rows(butterfly_doc, robot, rows, [1.5])
+
+
+def test_an_override_the_joints_cannot_follow_is_capped_and_the_job_ends_within_the_limits(robot, butterfly_doc):
+    """Through the planning process (where override_capped is decided, ros.stream_server): the
+    joint velocity limits scaled so that the butterfly passes at 1.0 (82 % of them) and not at
+    1.5 (123 %); an override to 1.5 mid-curve is lowered in 10 % steps ('capped', with the
+    reason) instead of failing the job. Every streamed joint velocity within the limit, the path
+    limits at every row, the exact end."""
+    from nurbs_interp_ros.ros.stream_worker import RemoteStreamJob
+    scale_v = 0.18
+    slow = CFG.replace(limits={"velocity_scale": scale_v})
+    job = RemoteStreamJob(butterfly_doc, planner_config(), slow, 1e-3)
+    events = []
+    job.listener = lambda kind, info: events.append((kind, info))
+    feed = ChunkFeed(job, start=0)
+    rows = []
+    try:
+        k = 0
+        while k < len(feed) and k < 40_000:
+            if k == 300:                    # before the joints' fastest stretch (~0.5-0.6 s)
+                wait_rows(feed, k + 20)
+                retime(feed, k + 20, 1.5)
+            rows.append(feed.get(k))
+            k += 1
+    finally:
+        feed.close()
+        job.close()
+    assert feed.trouble is None, feed.trouble
+    capped = [info for kind, info in events if kind == "capped"]
+    print("capped:", [(c["feed_scale"], c["reason"]) for c in capped])
+    assert capped and all("velocity" in c["reason"] for c in capped), events
+    scales = [c["feed_scale"] for c in capped]
+    assert np.allclose(scales, 1.5 * 0.9 ** np.arange(1, len(scales) + 1)) and scales[-1] >= 1.0
+    q = np.array([r[0] for r in rows])
+    u, s, v, a, j = np.array([r[3] for r in rows]).T
+    lim, sc = butterfly_doc.limits, butterfly_doc.length_scale_to_m
+    assert np.all(np.abs(np.diff(q, axis=0)) / lim.period <= robot.velocity_limit * scale_v * TOL)
+    assert np.all(v <= 1.5 * lim.feedrate * sc * TOL) and np.all(np.abs(a) <= lim.max_tangential_acceleration * sc * TOL)
+    assert np.all(np.abs(j) <= lim.max_jerk * sc * TOL)
+    assert np.max(v[400:]) > 1.0 * lim.feedrate * sc            # faster than 1.0, as far as the joints allow
+    assert u[-1] == 1.0 and v[-1] == 0.0
