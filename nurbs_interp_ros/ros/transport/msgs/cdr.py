@@ -53,39 +53,61 @@ def _byte_val(v: Any) -> int:
     return v[0] if isinstance(v, (bytes, bytearray)) else int(v)
 
 
+# Per message type, its fields as the encoder walks them (built once per type): name, array kind,
+# fixed size, base type, is a string, struct code, item size, Struct of one item, is a byte.
+_PLANS: dict[str, tuple] = {}
+
+
+def _plan(typename: str) -> tuple:
+    plan = _PLANS.get(typename)
+    if plan is None:
+        steps = []
+        for f in SPECS[typename]:
+            code = PRIMITIVES[f.base][0] if f.base in PRIMITIVES else None
+            steps.append((f.name, f.kind, f.size, f.base, f.base == "string", code,
+                          struct.calcsize(code) if code else 0,
+                          struct.Struct("<" + code) if code else None, f.base == "byte"))
+        plan = _PLANS[typename] = tuple(steps)
+    return plan
+
+
 def _encode_into(buf: _Buf, msg: Any, typename: str) -> None:
-    for f in SPECS[typename]:
-        v = getattr(msg, f.name)
-        if f.kind is None:
-            if f.base == "string":
+    b = buf.b
+    for name, kind, size, base, is_str, code, n, one, is_byte in _plan(typename):
+        v = getattr(msg, name)
+        if kind is None:
+            if is_str:
                 _enc_string(buf, v)
-            elif f.base in PRIMITIVES:
-                code = PRIMITIVES[f.base][0]
-                n = struct.calcsize(code)
-                buf.align(n)
-                buf.b += struct.pack("<" + code, _byte_val(v) if f.base == "byte" else v)
+            elif code is not None:
+                pad = (4 - len(b)) % n
+                if pad:
+                    b += bytes(pad)
+                b += one.pack(_byte_val(v) if is_byte else v)
             else:
-                _encode_into(buf, v, f.base)
+                _encode_into(buf, v, base)
             continue
         n_items = len(v)
-        if f.kind == "seq":
-            buf.align(4)
-            buf.b += _U32.pack(n_items)
-        elif n_items != f.size:
-            raise ValueError(f"{typename}.{f.name}: expected {f.size} items, got {n_items}")
-        if f.base == "string":
+        if kind == "seq":
+            pad = (4 - len(b)) % 4
+            if pad:
+                b += bytes(pad)
+            b += _U32.pack(n_items)
+        elif n_items != size:
+            raise ValueError(f"{typename}.{name}: expected {size} items, got {n_items}")
+        if is_str:
             for s in v:
                 _enc_string(buf, s)
-        elif f.base in PRIMITIVES:
+        elif code is not None:
             if n_items:
-                code = PRIMITIVES[f.base][0]
-                buf.align(struct.calcsize(code))
-                if f.base == "byte":
+                pad = (4 - len(b)) % n
+                if pad:
+                    b += bytes(pad)
+                if is_byte:
                     v = [_byte_val(x) for x in v]
-                buf.b += _prim_bytes(code, v)
+                b += _prim_bytes(code, v)
         else:
             for item in v:
-                _encode_into(buf, item, f.base)
+                _encode_into(buf, item, base)
 
 
 def serialize(msg: Any) -> bytes:
