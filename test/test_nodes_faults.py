@@ -202,8 +202,10 @@ def test_planner_stopped_then_continued_reports_the_drive_fault(rig, tmp_path, l
     data = _finish(rig, rec, tmp_path / "bag")
     t_rest, _, _ = _assert_rest(data, fault["fault"]["stamp_ns"], robot, lim)
     assert setpoints_in(data, end["first_stamp_ns"], end["last_stamp_ns"]) == end["setpoints"]
-    refused = w.last_drive()["counters"]["refused"]
-    assert refused > 0                  # what the planner sent after SIGCONT was refused
+    # nothing was played in fault: whatever the planner still sent after SIGCONT (none, when its
+    # watch saw the fault first - thread order after SIGCONT) was refused or skipped
+    assert w.last_drive()["last_played_stamp_ns"] == fault["last_played_stamp_ns"], (
+        w.last_drive(), fault)
     _row(f"planner_node stopped (SIGSTOP {(t_cont - t_stop) * 1e-9:.2f} s) mid-curve",
          "sim_node: stream watchdog; planner_node: drive_status after SIGCONT",
          f"{latency * 1e-6:.1f} ms beyond jitter_buffer + watchdog; planner "
