@@ -257,21 +257,23 @@ def assert_nothing_lost(data):
         diag[m.status[0].name.split(":")[0]].append(stamp_of(m.header.stamp))
     diag = {k: np.array(v, np.int64) for k, v in diag.items()}
 
-    def count_diagnostics(node, a, b):
+    def count_diagnostics(node, a, b, last):
         got = int(np.sum((diag[node] > a["stamp_ns"]) & (diag[node] <= b["stamp_ns"])))
         want = (b["published"]["diagnostics"] - a["published"]["diagnostics"] if node == "sim_node"
                 else b["diagnostics"] - a["diagnostics"])
-        assert got == want, (node, "diagnostics", got, want)
+        # the recording stops at some instant: a /diagnostics published just before the last
+        # recorded status may still be on its way (another topic, another reader) - none extra
+        assert got == want or (last and got < want), (node, "diagnostics", got, want)
 
-    for a, b in zip(ds, ds[1:]):
+    for n, (a, b) in enumerate(zip(ds, ds[1:])):
         if b["published"]["drive_status"] == a["published"]["drive_status"] + 1:
-            count_diagnostics("sim_node", a, b)
+            count_diagnostics("sim_node", a, b, n == len(ds) - 2)
     ps = [json.loads(m.data) for _, m in data["planner_status"]]
     for a, b in zip(ps, ps[1:]):
         assert b["seq"] == a["seq"] + 1 or b["seq"] == 1, (
             f"planner_status lost between seq {a['seq']} and {b['seq']}")
         if b["seq"] == a["seq"] + 1:
-            count_diagnostics("planner_node", a, b)
+            count_diagnostics("planner_node", a, b, False)
     # each job's setpoints and tool setpoints (by stamp), and the feed of all jobs
     ends = [s for s in ps if s["state"] in TERMINAL and s.get("published")]
     for end in ends:
