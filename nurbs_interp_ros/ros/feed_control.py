@@ -115,14 +115,15 @@ class FeedControl:
         """The streamer published curve setpoint i: a re-timing's first one ends its reaction;
         the first held setpoint is reported ('held', u and s [m])."""
         if self.pending:                       # the first setpoint of a re-timing asked for
+            with feed._cv:                     # (the feed's thread adds to both meanwhile)
+                spliced, timings = dict(feed.spliced), list(feed.retime_timings)
             with self._lock:
-                for gen in [g for g in self.pending if i in _starts(feed.spliced, g)]:
+                for gen in [g for g in self.pending if i in _starts(spliced, g)]:
                     r = self.pending.pop(gen)
                     r["reaction_ms"] = round((time.perf_counter() - r.pop("t_msg")) * 1e3, 3)
-                    r["spliced_at"], r["tries"] = i - 1, max(feed.spliced) - gen + 1
+                    r["spliced_at"], r["tries"] = i - 1, max(spliced) - gen + 1
                     r["stages_ms"] = next(({k: round(v, 3) for k, v in t.items() if k != "gen"}
-                                           for t in reversed(feed.retime_timings)
-                                           if t["gen"] >= gen), None)
+                                           for t in reversed(timings) if t["gen"] >= gen), None)
                     self.reactions.append(r)
         if self.hold and feed.held and i >= feed.held_index and not feed.announced:
             feed.announced = True
