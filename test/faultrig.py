@@ -212,18 +212,58 @@ class Rig:
                 p.wait(5)
 
 
-def start_recorder(watcher, bag):
-    from nurbs_interp_ros.ros.record import Recorder
+# a sample that reaches the recorder more than this after it was sent counts as lost: a
+# reliable sample whose UDP datagram the loaded machine dropped comes later, on the writer's
+# next heartbeat
+DELIVERY_S = 1.0
+
+
+@dataclass
+class Recording:
+    """A Recorder of the nodes' topics and /diagnostics; what assert_nothing_lost checks is
+    what the nodes sent between ``matched_ns`` (every writer has delivered to its reader) and
+    ``cut_ns`` (set by stop)."""
+    rec: object
+    bag: Path
+    heard: dict = field(default_factory=dict)     # node -> its first /diagnostics in the bag
+    matched_ns: int = 0
+    cut_ns: int = 0
+
+    def stop(self):
+        """Stop DELIVERY_S after now (the cut) and read the bag."""
+        self.cut_ns = time.time_ns()
+        time.sleep(DELIVERY_S)
+        self.rec.stop()
+        return bag_data(self.bag)
+
+
+def start_recorder(watcher, bag, nodes=("sim_node", "planner_node")):
+    """Record until every reader is matched at the nodes' side too: a reader knowing of a
+    writer (its publisher count) does not mean the writer knows of the reader, and a sample
+    sent before that is not in the bag (seen: a job's 'started' missing, its feed there; a
+    /diagnostics missing between two recorded drive_status). Each node's /diagnostics reaching
+    the recorder proves it: its readers are announced in creation order, /diagnostics last."""
+    from nurbs_interp_ros.ros.record import Recorder, _typestore
     topics = {f"{NAMESPACE}/{t}": ty for t, ty in TOPICS.items()}
     topics["/diagnostics"] = "diagnostic_msgs/msg/DiagnosticArray"
-    rec = Recorder(watcher.node, topics, bag, ros=watcher.ros).start()
-    # every reader matched the nodes' writers before the test sends anything: a status published
-    # before the match is not in the bag (seen: a job's 'started' missing, its feed there)
+    rec = Recorder(watcher.node, topics, bag, ros=watcher.ros)
+    out = Recording(rec, Path(bag))
+    store, record = _typestore(), rec._on_sample
+
+    def on_sample(conn, topic, data):
+        if topic == "/diagnostics":
+            msg = store.deserialize_cdr(bytes(data), "diagnostic_msgs/msg/DiagnosticArray")
+            out.heard.setdefault(msg.status[0].name.split(":")[0], time.time_ns())
+        record(conn, topic, data)
+
+    rec._on_sample = on_sample
+    rec.start()
     end = time.time() + 30
-    while time.time() < end and not all(n >= 1 for n in rec.publisher_counts().values()):
+    while time.time() < end and not all(n in out.heard for n in nodes):
         time.sleep(0.01)
-    assert all(n >= 1 for n in rec.publisher_counts().values()), rec.publisher_counts()
-    return rec
+    assert all(n in out.heard for n in nodes), (out.heard, rec.publisher_counts())
+    out.matched_ns = time.time_ns()
+    return out
 
 
 # ------------------------------------------------------------------------- bag checks
@@ -233,11 +273,17 @@ def bag_data(bag):
     return {k.removeprefix(NAMESPACE + "/"): v for k, v in raw.items()}
 
 
-def assert_nothing_lost(data):
-    """The bag against the nodes' own counters: joint_states/tool_pose between two drive_status
-    (their ``published`` counts up to ``published_through_ns``), drive_status and planner_status
-    numbered without a gap; returns the number of sim intervals checked."""
-    ds = [json.loads(m.data) for _, m in data["drive_status"]]
+def assert_nothing_lost(data, recording):
+    """The bag against the nodes' own counters, for what they sent from
+    ``recording.matched_ns`` to ``recording.cut_ns``: joint_states/tool_pose between two
+    drive_status (their ``published`` counts up to ``published_through_ns``), /diagnostics
+    between two drive_status or two planner_status, drive_status and planner_status numbered
+    without a gap; returns the number of sim intervals checked."""
+    def window(topic):
+        return [d for d in (json.loads(m.data) for _, m in data[topic])
+                if recording.matched_ns <= d["stamp_ns"] <= recording.cut_ns]
+
+    ds = window("drive_status")
     js = np.array([stamp_of(m.header.stamp) for _, m in data["joint_states"]], np.int64)
     tp = np.array([stamp_of(m.header.stamp) for _, m in data["tool_pose"]], np.int64)
     checked = 0
@@ -257,23 +303,21 @@ def assert_nothing_lost(data):
         diag[m.status[0].name.split(":")[0]].append(stamp_of(m.header.stamp))
     diag = {k: np.array(v, np.int64) for k, v in diag.items()}
 
-    def count_diagnostics(node, a, b, last):
+    def count_diagnostics(node, a, b):
         got = int(np.sum((diag[node] > a["stamp_ns"]) & (diag[node] <= b["stamp_ns"])))
         want = (b["published"]["diagnostics"] - a["published"]["diagnostics"] if node == "sim_node"
                 else b["diagnostics"] - a["diagnostics"])
-        # the recording stops at some instant: a /diagnostics published just before the last
-        # recorded status may still be on its way (another topic, another reader) - none extra
-        assert got == want or (last and got < want), (node, "diagnostics", got, want)
+        assert got == want, (node, "diagnostics", got, want, a["stamp_ns"], b["stamp_ns"])
 
-    for n, (a, b) in enumerate(zip(ds, ds[1:])):
+    for a, b in zip(ds, ds[1:]):
         if b["published"]["drive_status"] == a["published"]["drive_status"] + 1:
-            count_diagnostics("sim_node", a, b, n == len(ds) - 2)
-    ps = [json.loads(m.data) for _, m in data["planner_status"]]
+            count_diagnostics("sim_node", a, b)
+    ps = window("planner_status")
     for a, b in zip(ps, ps[1:]):
         assert b["seq"] == a["seq"] + 1 or b["seq"] == 1, (
             f"planner_status lost between seq {a['seq']} and {b['seq']}")
         if b["seq"] == a["seq"] + 1:
-            count_diagnostics("planner_node", a, b, False)
+            count_diagnostics("planner_node", a, b)
     # each job's setpoints and tool setpoints (by stamp), and the feed of all jobs
     ends = [s for s in ps if s["state"] in TERMINAL and s.get("published")]
     for end in ends:

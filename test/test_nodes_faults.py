@@ -16,7 +16,7 @@ import time
 import numpy as np
 import pytest
 
-from faultrig import (CURVE, LONG, SHORT, Rig, Watcher, assert_nothing_lost, bag_data,
+from faultrig import (CURVE, LONG, SHORT, Rig, Watcher, assert_nothing_lost,
                       measured_motion_limits, rest_after, setpoints_in, start_recorder,
                       stamp_of, stream_to_sim)
 from nurbs_interp_ros.config import load_params, read_document
@@ -110,11 +110,9 @@ def _deviation(data, t_from, t_to):
     return "-" if dev is None else f"{dev:.3f} mm"
 
 
-def _finish(rig, rec, bag):
-    time.sleep(0.3)
-    rec.stop()
-    data = bag_data(bag)
-    assert assert_nothing_lost(data) >= 1
+def _finish(rec):
+    data = rec.stop()
+    assert assert_nothing_lost(data, rec) >= 1
     return data
 
 
@@ -133,7 +131,7 @@ def test_sim_killed_mid_curve_fails_the_job_feedback_lost(rig, tmp_path):
     # streaming stopped at the detection, before the end of the curve
     assert end["setpoints"] < started["approach_setpoints"] + _curve_setpoints(LONG), end
     assert end["last_stamp_ns"] - end["detected_ns"] < 0.1e9
-    data = _finish(rig, rec, tmp_path / "bag")
+    data = _finish(rec)
     assert setpoints_in(data, end["first_stamp_ns"], end["last_stamp_ns"]) == end["setpoints"]
     assert end["published"]["joint_setpoints"] == end["setpoints"]
     assert len(data["feed"]) == end["published"]["feed"]
@@ -159,7 +157,7 @@ def test_planner_killed_mid_curve_sim_stops_the_arm(rig, tmp_path, limits):
     assert latency <= LATENCY_BAR_NS, latency
     _, at_rest = w.wait_drive(lambda d: d.get("state") == "fault" and d["motion"] == "at_rest",
                               d0, what="fault at rest")
-    w_data = _finish(rig, rec, tmp_path / "bag")
+    w_data = _finish(rec)
     t_rest, acc, _ = _assert_rest(w_data, fault["fault"]["stamp_ns"], robot, lim)
     assert at_rest["last_stop"]["cause"] == "fault" and at_rest["last_stop"]["duration_s"] > 0
     # the planner's counts died with it: the bag holds a gapless 1 ms run of its setpoints and
@@ -199,7 +197,7 @@ def test_planner_stopped_then_continued_reports_the_drive_fault(rig, tmp_path, l
         "drive fault: setpoint_stream_lost"), end
     assert end["detected_ns"] > t_cont     # on resuming, before the curve's end
     assert end["setpoints"] < started["approach_setpoints"] + _curve_setpoints(CURVE), end
-    data = _finish(rig, rec, tmp_path / "bag")
+    data = _finish(rec)
     t_rest, _, _ = _assert_rest(data, fault["fault"]["stamp_ns"], robot, lim)
     assert setpoints_in(data, end["first_stamp_ns"], end["last_stamp_ns"]) == end["setpoints"]
     # nothing was played in fault: whatever the planner still sent after SIGCONT (none, when its
@@ -232,7 +230,7 @@ def _direct_fault(rig, tmp_path, limits, jump, code):
     assert 0 <= latency <= 2_000_000, latency       # the cycle the setpoint was due in
     _, rest = w.wait_drive(lambda d: d.get("state") == "fault" and d["motion"] == "at_rest", d0,
                            what="fault at rest")
-    data = _finish(rig, rec, tmp_path / "bag")
+    data = _finish(rec)
     t_rest, _, _ = _assert_rest(data, f["stamp_ns"], robot, lim)
     assert len(data["joint_setpoints"]) == len(stamps)       # our own stream, all recorded
     return f, rest, latency, _stop(rest, t_rest, f["stamp_ns"])
@@ -300,7 +298,7 @@ def test_quick_stop_mid_curve_then_enable_and_a_new_job(rig, tmp_path, limits):
     _, refused = w.wait_drive(lambda d: (d.get("last_refusal") or "").startswith(
         "fault_reset refused in quick_stop_active"), d0, what="fault_reset refused")
     assert "no fault to reset" in refused["last_refusal"], refused
-    data = _finish(rig, rec, tmp_path / "bag")
+    data = _finish(rec)
     # the stop began after the cycle that played the last setpoint (cycle times, as the
     # joint_states stamps; the command's own time is the system clock when it arrived)
     t_from = qs["last_played_stamp_ns"] + int(BUFFER * 1e9)
@@ -335,8 +333,7 @@ def test_diagnostics_report_the_drive_and_the_job(rig, tmp_path):
     w.send(w.pub_curve, _job("diag", SHORT))
     w.wait_status("diag", ("done", "failed"), s0, 60)
     time.sleep(1.2)
-    rec.stop()
-    diags = [m for _, m in bag_data(tmp_path / "bag")["/diagnostics"]]
+    diags = [m for _, m in rec.stop()["/diagnostics"]]
     names = {s.name for m in diags for s in m.status}
     assert {"sim_node: robot", "planner_node: job"} <= names
     assert {f"sim_node: drive joint{i}" for i in range(1, 7)} <= names
