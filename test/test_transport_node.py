@@ -217,3 +217,32 @@ def test_log_lines_go_to_rosout_like_rcl(ros, capsys):
         talker.destroy_node()
         listener.destroy_node()
     talker.get_logger().info("after destroy_node: stderr only, no error")
+
+
+def test_two_contexts_on_one_domain_outlive_each_other(ros):
+    """The first context's end must not take the second's participant with it (the Domain of
+    a config is shared by the process: it goes with the last context on it)."""
+    r = ros.rclpy
+    String = ros.std_msgs.msg.String
+    first, second = r.context.Context(), r.context.Context()
+    r.init(args=[], context=first, domain_id=test_domain_id())
+    r.init(args=[], context=second, domain_id=test_domain_id())
+    a = r.node.Node("a", context=first)
+    b = r.node.Node("b", context=second)
+    got = []
+    b.create_subscription(String, "chatter", got.append, 10)
+    pub = b.create_publisher(String, "chatter", 10)
+    a.destroy_node()
+    r.try_shutdown(context=first)
+    ex = r.executors.SingleThreadedExecutor(context=second)
+    ex.add_node(b)
+    try:
+        pub.publish(String(data="after the first context"))   # raised DDSException before
+        end = time.monotonic() + 10
+        while not got and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.1)
+        assert [m.data for m in got] == ["after the first context"]
+    finally:
+        ex.shutdown()
+        b.destroy_node()
+        r.try_shutdown(context=second)

@@ -36,6 +36,35 @@ def delete_entity(entity: Any) -> None:
         entity._delete(ref)
 
 
+# A Domain made with an explicit config belongs to every context of this process on that domain
+# id: deleting it deletes all their participants, so it goes with the last of them.
+_DOMAINS: dict[int, list] = {}        # domain id -> [Domain or None (not ours), contexts on it]
+_DOMAINS_LOCK = threading.Lock()
+
+
+def _hold_domain(domain_id: int, config: str) -> None:
+    from cyclonedds.core import DDSException
+    from cyclonedds.domain import Domain
+    with _DOMAINS_LOCK:
+        held = _DOMAINS.get(domain_id)
+        if held is None:
+            try:
+                held = [Domain(domain_id, config=config), 0]
+            except DDSException:       # made outside this module (a participant without config)
+                held = [None, 0]
+            _DOMAINS[domain_id] = held
+        held[1] += 1
+
+
+def _release_domain(domain_id: int) -> None:
+    with _DOMAINS_LOCK:
+        held = _DOMAINS[domain_id]
+        held[1] -= 1
+        if held[1] == 0:
+            del _DOMAINS[domain_id]
+            delete_entity(held[0])
+
+
 def write_raw(writer: Any, data: bytes) -> None:
     """Write serialized XCDR1 bytes (padded to 4 like Cyclone's own writer) as one sample."""
     from cyclonedds._clayer import ddspy_write
@@ -69,7 +98,7 @@ class Context:
         self._ok = False
         self.args = RosArgs()
         self.settings: DiscoverySettings | None = None
-        self._domain = self._dp = None
+        self._held_domain = self._dp = None
         self._disc_writer = self._disc_reader = None
         self._pub_reader = self._part_reader = None
         self.waitset = self.guard = None
@@ -135,8 +164,9 @@ class Context:
                 except DDSException:  # best effort on the way out: peers also see us leave
                     pass
             delete_entity(self._dp)
-            delete_entity(self._domain)
-            self._dp = self._domain = self._disc_writer = self._disc_reader = None
+            if self._held_domain is not None:
+                _release_domain(self._held_domain)
+            self._dp = self._held_domain = self._disc_writer = self._disc_reader = None
             self._pub_reader = self._part_reader = None
             self._topics.clear()
             self.waitset = self.guard = None
@@ -152,8 +182,8 @@ class Context:
     def _create_participant(self) -> None:
         from cyclonedds.builtin import (BuiltinDataReader, BuiltinTopicDcpsParticipant,
                                         BuiltinTopicDcpsPublication)
-        from cyclonedds.core import DDSException, GuardCondition, Policy, Qos, WaitSet
-        from cyclonedds.domain import Domain, DomainParticipant
+        from cyclonedds.core import GuardCondition, Policy, Qos, WaitSet
+        from cyclonedds.domain import DomainParticipant
         from cyclonedds.pub import DataWriter
         from cyclonedds.sub import DataReader
         from cyclonedds.topic import Topic
@@ -161,10 +191,8 @@ class Context:
             raise RuntimeError("rclpy.init() has not been called")
         s = self.settings
         if s.config is not None:          # None: Cyclone reads CYCLONEDDS_URI / its defaults
-            try:
-                self._domain = Domain(s.domain_id, config=s.config)
-            except DDSException:
-                self._domain = None       # domain already exists in this process: share it
+            _hold_domain(s.domain_id, s.config)
+            self._held_domain = s.domain_id    # this context holds that Domain
         self._dp = DomainParticipant(s.domain_id, qos=Qos(Policy.Userdata(data=b"enclave=/;")))
         self.gid = gid_bytes(self._dp)
         topic = Topic(self._dp, DISCOVERY_TOPIC, _PartInfo)
