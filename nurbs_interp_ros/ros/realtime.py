@@ -20,6 +20,16 @@ def sleep_until(deadline_ns: int, spin_ns: int) -> None:
         pass
 
 
+def last_cycle_due(n: int, woke_ns: int, t0_ns: int, max_lag_ns: int) -> int:
+    """The last cycle a loop that woke at ``woke_ns`` for cycle ``n`` (deadline ``t0_ns + n *
+    PERIOD_NS``) runs now: ``n`` itself, or, when it woke more than ``max_lag_ns`` after that
+    deadline, the newest cycle whose deadline has come (its clock back on real time); ``max_lag_ns
+    <= 0``: always ``n`` (a late loop runs its cycles one by one, behind real time)."""
+    if max_lag_ns <= 0 or woke_ns - (t0_ns + n * PERIOD_NS) <= max_lag_ns:
+        return n
+    return max(n, (woke_ns - t0_ns) // PERIOD_NS)
+
+
 def set_realtime(priority: int, threads: str = "process", exclude=()) -> str:
     """SCHED_FIFO ``priority`` for every thread of this process (``"process"``) but the native
     thread ids in ``exclude``, or the calling thread (``"thread"``); 0 = leave the scheduler

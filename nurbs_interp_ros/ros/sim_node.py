@@ -17,8 +17,11 @@ and at once on every state or fault change, and ``/diagnostics`` (the robot and 
 drive, ros.diagnostics) every ``diagnostics_period`` and on every change.
 
 The loop runs on absolute perf_counter_ns deadlines (ros.realtime.sleep_until: sleep, then
-spin; no skipped cycles after a stall) and chooses each cycle's setpoint by its stamp against
-the cycle's nominal system time.
+spin) and chooses each cycle's setpoint by its stamp against the cycle's nominal system time.
+The drives keep real time: a loop that wakes more than ``max_lag`` after a cycle's deadline
+(a loaded machine) simulates every cycle up to now at once - each plays its due setpoint, every
+drive check and the physics run - and publishes the feedback of the last one only (counted as
+``feedback_skipped``); no cycle of the drive is ever skipped.
 
 On SIGINT/SIGTERM (ros.shutdown.run_node) the sim first plays a running stream out (the
 planner's stop, which the same signal started) until no setpoint is due for ``stream_gap``, at
@@ -39,7 +42,8 @@ from typing import Any
 import numpy as np
 
 from ..config import node_defaults
-from .realtime import PERIOD, PERIOD_NS, percentiles, set_realtime, sleep_until, stamp_msg, stamp_ns
+from .realtime import (PERIOD, PERIOD_NS, last_cycle_due, percentiles, set_realtime, sleep_until,
+                       stamp_msg, stamp_ns)
 from .shutdown import parameter_descriptor, run_node, wait_for_acks
 from .transport import rclpy_api
 
@@ -89,7 +93,7 @@ class SimNode(ros.rclpy.node.Node):
         self._buf: collections.deque = collections.deque()
         self._last_rx = -1
         self.received = self.out_of_order = self.rejected = 0
-        self.skipped_late = self.idle_cycles = 0
+        self.skipped_late = self.idle_cycles = self.feedback_skipped = 0
         self.published = {"drive_status": 0, "diagnostics": 0}
         self._pub_lock = threading.Lock()      # drive_status / diagnostics from two threads
         self._pub_mark = (0, 0, None)          # joint_states, tool_pose sent; the last's stamp
@@ -181,18 +185,12 @@ class SimNode(ros.rclpy.node.Node):
                 ros.rclpy.try_shutdown()
 
     def _loop(self) -> None:
-        p, sim, mj = self.params, self.sim, self._mj
-        buffer_ns = int(float(p["jitter_buffer"]) * 1e9)
-        gap_ns = int(float(p["stream_gap"]) * 1e9)
+        p = self.params
         spin_ns = int(float(p["spin"]) * 1e9)
-        js_every, tool_every = max(1, int(p["joint_states_every"])), max(1, int(p["tool_pose_every"]))
-        fe_limit = float(p["following_error_limit"])
-        js, tool = ros.sensor_msgs.msg.JointState(), ros.geometry_msgs.msg.PoseStamped()
-        js.name = list(self.names)
-        tool.header.frame_id = p["frame_id"]
-        quat = np.zeros(4)
-        drive, last_played = self.drive, None
-        n_js = n_tool = 0
+        max_lag_ns = int(float(p["max_lag"]) * 1e9)
+        js_every = max(1, int(p["joint_states_every"]))
+        tool_every = max(1, int(p["tool_pose_every"]))
+        cycle, publish = self._cycle_fn(), self._feedback_fn()
         t0 = time.perf_counter_ns()
         wall_off = time.time_ns() - t0      # system clock - perf counter
         n = 0
@@ -212,7 +210,29 @@ class SimNode(ros.rclpy.node.Node):
             if b - a < 20_000:
                 err = w - (a + b) // 2 - wall_off
                 wall_off += err if abs(err) > 50_000_000 else err // 1024
-            wall = deadline + wall_off       # this cycle's nominal system time
+            # the drives keep real time: a loop more than max_lag late simulates every cycle up
+            # to now and sends the feedback of the last one only
+            last = last_cycle_due(n, woke, t0, max_lag_ns)
+            for k in range(n, last + 1):
+                s = cycle(t0 + k * PERIOD_NS + wall_off)     # the cycle's nominal system time
+            self.feedback_skipped += last - n
+            publish(s, t0 + last * PERIOD_NS + wall_off, last // js_every > (n - 1) // js_every,
+                    last // tool_every > (n - 1) // tool_every)
+            self._busy_ring[n % 10_000] = (time.perf_counter_ns() - woke) * 1e-6
+            n = last + 1
+
+    def _cycle_fn(self):
+        """One drive + MuJoCo cycle at system time ``wall``: the due setpoint (the newest; older
+        due ones count as skipped_late), the drive, the physics, the following error; returns
+        the sim state."""
+        p, sim, drive = self.params, self.sim, self.drive
+        buffer_ns = int(float(p["jitter_buffer"]) * 1e9)
+        gap_ns = int(float(p["stream_gap"]) * 1e9)
+        fe_limit = float(p["following_error_limit"])
+        last_played = None
+
+        def cycle(wall: int):
+            nonlocal last_played
             due, count = None, 0
             buf = self._buf
             while buf and buf[0][0] <= wall - buffer_ns:
@@ -240,13 +260,29 @@ class SimNode(ros.rclpy.node.Node):
                 self.faults.append({"stamp_ns": wall, "fault": "following error", "joint":
                                     self.names[j], "value_rad": float(fe[j]), "limit_rad": fe_limit})
                 del self.faults[:-20]
+            if out.changed:
+                self._state_changed()
+            return s
+        return cycle
+
+    def _feedback_fn(self):
+        """Publish a cycle's joint_states and/or tool_pose, stamped ``wall``."""
+        mj, sim = self._mj, self.sim
+        js, tool = ros.sensor_msgs.msg.JointState(), ros.geometry_msgs.msg.PoseStamped()
+        js.name = list(self.names)
+        tool.header.frame_id = self.params["frame_id"]
+        quat = np.zeros(4)
+        n_js = n_tool = 0
+
+        def publish(s, wall: int, joint_states: bool, tool_pose: bool) -> None:
+            nonlocal n_js, n_tool
             stamp = stamp_msg(ros, wall)
-            if n % js_every == 0:
+            if joint_states:
                 js.header.stamp = stamp
                 js.position, js.velocity, js.effort = s.q.tolist(), s.qd.tolist(), s.torque.tolist()
                 self.pub_js.publish(js)
                 n_js += 1
-            if n % tool_every == 0:
+            if tool_pose:
                 tool.header.stamp = stamp
                 tool.pose.position.x, tool.pose.position.y, tool.pose.position.z = (
                     float(s.pen[0]), float(s.pen[1]), float(s.pen[2]))
@@ -256,10 +292,7 @@ class SimNode(ros.rclpy.node.Node):
                 self.pub_tool.publish(tool)
                 n_tool += 1
             self._pub_mark = (n_js, n_tool, wall)         # one assignment: read consistently
-            if out.changed:
-                self._state_changed()
-            self._busy_ring[n % 10_000] = (time.perf_counter_ns() - woke) * 1e-6
-            n += 1
+        return publish
 
     # ------------------------------------------------------------------ status
     def _state_changed(self) -> None:
@@ -284,7 +317,8 @@ class SimNode(ros.rclpy.node.Node):
             "cycles": self.cycles, "received": self.received, "played": c["played"],
             "held_cycles": c["held"], "skipped_late": self.skipped_late,
             "out_of_order": self.out_of_order, "rejected": self.rejected, "idle_cycles": self.idle_cycles,
-            "overruns": self.overruns, "max_lateness_ms": self.max_lateness_ns * 1e-6,
+            "overruns": self.overruns, "feedback_skipped": self.feedback_skipped,
+            "max_lateness_ms": self.max_lateness_ns * 1e-6,
             "following_error_rad": self.fe_now.tolist(),
             "following_error_max_rad": self.fe_max.tolist(),
             "cycle_lateness_ms": percentiles(self._late_ring[:min(self.cycles, 10_000)]),
