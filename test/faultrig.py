@@ -356,13 +356,17 @@ def rest_after(data, t_from_ns, rest_velocity=2e-3):
 
 def measured_motion_limits(data, t_from_ns, t_to_ns):
     """Largest |joint acceleration| and |jerk| of the measured motion in the window, per joint:
-    finite differences of joint_states velocity on the 1 ms grid."""
+    finite differences of joint_states velocity between samples one cycle apart (a sim that
+    caught up with real time sent no feedback for the cycles between, sim_node max_lag)."""
     t, _, qd = joint_states(data)
     sel = (t >= t_from_ns) & (t <= t_to_ns)
-    v = qd[sel]
+    t, v = t[sel], qd[sel]
+    step = np.abs(np.diff(t) - 1_000_000) < 20_000            # one cycle apart
     acc = np.diff(v, axis=0) / 1e-3
     jerk = np.diff(acc, axis=0) / 1e-3
-    return np.abs(acc).max(axis=0), np.abs(jerk).max(axis=0)
+    assert step.sum() >= 0.5 * len(step), "most joint_states are not one cycle apart"
+    return (np.abs(acc[step]).max(axis=0),
+            np.abs(jerk[step[1:] & step[:-1]]).max(axis=0))
 
 
 def path_deviation_mm(data, doc, t_from_ns, t_to_ns):

@@ -18,6 +18,19 @@ from .config import RobotConfig
 from .model import PEN_FRAME, RobotModel, build_mujoco_model
 
 
+_ZERO6 = np.zeros(6)
+_ZERO6.flags.writeable = False          # the feed-forwards while holding (never written)
+
+
+def _index(ids) -> slice | np.ndarray:
+    """A slice where the indices run contiguously (numpy copies it without a fancy-index
+    gather: the 1 kHz step reads and writes six of them), else the index array."""
+    ids = [int(i) for i in ids]
+    if ids == list(range(ids[0], ids[0] + len(ids))):
+        return slice(ids[0], ids[0] + len(ids))
+    return np.array(ids)
+
+
 @dataclass(frozen=True)
 class SimState:
     cycle: int             # cycles stepped so far
@@ -44,15 +57,17 @@ class DriveSim:
         self.data = mujoco.MjData(self.model)
         ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, n)
                for n in self.robot.joint_names]
-        self._qadr = np.array([self.model.jnt_qposadr[i] for i in ids])
-        self._vadr = np.array([self.model.jnt_dofadr[i] for i in ids])
+        self._qadr = _index([self.model.jnt_qposadr[i] for i in ids])
+        self._vadr = _index([self.model.jnt_dofadr[i] for i in ids])
         self._site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, PEN_FRAME)
         acts = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"drive_{n}")
                 for n in self.robot.joint_names]
-        self._act = np.array(acts)
+        self._act = _index(acts)
         self.period = float(self.model.opt.timestep)
         self._kp, self._kv = np.asarray(cfg.sim.kp, float), np.asarray(cfg.sim.kv, float)
         self._damp = np.asarray(cfg.sim.damping, float)
+        self._kv_over_kp = self._kv / self._kp
+        self._tau, self._acc = np.zeros(self.model.nv), np.zeros(self.model.nv)   # step's buffers
         self._lock = threading.Lock()
         self.reset(self.robot.home if q0 is None else q0)
 
@@ -91,8 +106,7 @@ class DriveSim:
         if held:
             if self._started:
                 self.held_cycles += 1
-            q_cmd, stamp, qd_ff = self._q_cmd, None, np.zeros(6)
-            qdd_ff = np.zeros(6)
+            q_cmd, stamp, qd_ff, qdd_ff = self._q_cmd, None, _ZERO6, _ZERO6
         else:
             self._started = True
             q_cmd, stamp, qd_given, qdd_given = item
@@ -103,10 +117,9 @@ class DriveSim:
             self._q_cmd = q_cmd
         ctrl = q_cmd.copy()
         if sc.velocity_feedforward:
-            ctrl += self._kv / self._kp * qd_ff
+            ctrl += self._kv_over_kp * qd_ff
         if sc.torque_feedforward:
-            tau = np.zeros(m.nv)
-            acc = np.zeros(m.nv)
+            tau, acc = self._tau, self._acc
             acc[self._vadr] = qdd_ff
             mj.mj_mulM(m, d, tau, acc)      # M(q) incl. armature, at the last computed state
             ctrl += (tau[self._vadr] + self._damp * qd_ff) / self._kp
