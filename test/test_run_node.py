@@ -102,3 +102,55 @@ def test_a_context_shut_down_under_the_node_exits_1_without_a_traceback():
     code, out, err = _run("die", [], False)
     assert code == 1, (code, out, err)
     assert "the context was shut down under the node" in err and "Traceback" not in err, err
+
+
+def _reentered_at_every_opcode(handler, *args) -> list[int]:
+    """Run ``handler(*args)`` once per opcode position k, a second call of it entered at the
+    k-th opcode of the first (as Python runs a signal handler again when a second signal comes
+    while the first one's handler runs); returns the positions where the pair did not finish
+    within 2 s (a deadlock on a lock the first call holds)."""
+    import threading
+    hung, k = [], 0
+    while True:
+        state = {"n": 0, "entered": False}
+
+        def tracer(frame, event, arg):
+            frame.f_trace_opcodes = True
+            if event == "opcode" and not state["entered"]:
+                state["n"] += 1
+                if state["n"] > k:
+                    state["entered"] = True
+                    handler(*args)
+            return tracer
+
+        def run():
+            sys.settrace(tracer)
+            try:
+                handler(*args)
+            finally:
+                sys.settrace(None)
+
+        t = threading.Thread(target=run, daemon=True)
+        t.start()
+        t.join(2.0)
+        if t.is_alive():
+            hung.append(k)
+        elif not state["entered"]:
+            return hung                       # k passed the first call's last opcode
+        k += 1
+        if len(hung) > 3:
+            return hung
+
+
+def test_a_second_signal_inside_the_first_handler_cannot_deadlock():
+    """launch and shells send SIGINT twice: the handlers must take no lock (a threading.Event's
+    set did: the second handler waited for the lock the first one held, for ever)."""
+    from nurbs_interp_ros.ros.shutdown import StopFlag, StopRequest
+    req = StopRequest()
+    assert _reentered_at_every_opcode(req._handler, signal.SIGINT, None) == []
+    assert req.event.is_set() and req.received[:2] == [signal.SIGINT, signal.SIGINT]
+    flag = StopFlag()
+    assert _reentered_at_every_opcode(lambda: flag.set()) == [] and flag.is_set()
+    # the check itself finds the deadlock of an Event's set (the handler used before)
+    import threading
+    assert _reentered_at_every_opcode(threading.Event().set) != []

@@ -197,24 +197,25 @@ def test_publish_after_shutdown_and_shutdown_twice_raise_rclerror(rclpy):
 
 
 ORDERLY = textwrap.dedent("""
-    import signal, sys, threading
+    import signal, sys, threading, time
     from nurbs_interp_ros.ros.transport import rclpy_api
     ros = rclpy_api(); rclpy = ros.rclpy
-    # the node takes over SIGINT/SIGTERM (same calls under rclpy): its handler only asks to stop
+    # the node takes over SIGINT/SIGTERM (same calls under rclpy): its handler only asks to stop,
+    # taking no lock (an Event's set deadlocked when the second SIGINT came inside the first)
     rclpy.init(args=[], signal_handler_options=ros.SignalHandlerOptions.NO)
-    stop = threading.Event()
+    stop = []
     for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
+        signal.signal(signum, lambda *_: stop.append(1))
     node = rclpy.node.Node("orderly")
     pub = node.create_publisher(ros.std_msgs.msg.String, "status", 10)
     streaming, sent = threading.Event(), []
 
     def stream():                     # the node's own thread: ends before the context does
-        while not stop.is_set():
+        while not stop:
             pub.publish(ros.std_msgs.msg.String(data="setpoint"))
             sent.append(1)
             streaming.set()
-            stop.wait(0.001)
+            time.sleep(0.001)
 
     th = threading.Thread(target=stream)
     th.start()
@@ -222,7 +223,7 @@ ORDERLY = textwrap.dedent("""
     executor = rclpy.executors.SingleThreadedExecutor()
     executor.add_node(node)
     print("READY", flush=True)
-    while not stop.is_set():          # a timeout: Python runs its handlers between the waits
+    while not stop:                   # a timeout: Python runs its handlers between the waits
         executor.spin_once(timeout_sec=0.1)
     th.join()
     pub.publish(ros.std_msgs.msg.String(data="final status"))   # the context is still valid

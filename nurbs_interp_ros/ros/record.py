@@ -223,15 +223,17 @@ def _parse_args(argv: Sequence[str]) -> argparse.Namespace:
 
 def record_main(argv: Sequence[str] | None = None) -> int:
     """Console entry point ``nurbs_record``."""
+    from .shutdown import StopFlag
     from .transport import rclpy_api
     from .transport.params import remove_ros_args
     full = list(sys.argv if argv is None else ["nurbs_record", *argv])
     args = _parse_args(remove_ros_args(full)[1:])
     ros = rclpy_api()
     rclpy = ros.rclpy
-    stop = threading.Event()
+    stop = StopFlag()
     # Our own SIGINT/SIGTERM handlers, not rclpy's: those would shut the context down at once
-    # and drop what the readers hold; ours end the loop, then the readers are drained.
+    # and drop what the readers hold; ours end the loop, then the readers are drained (a flag:
+    # a handler must take no lock, ros.shutdown.StopFlag).
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
     rclpy.init(args=full, signal_handler_options=ros.SignalHandlerOptions.NO)

@@ -29,7 +29,6 @@ and on the embedded transport, which mimics rclpy's signal semantics.
 from __future__ import annotations
 
 import signal
-import threading
 import time
 from typing import Any, Callable
 
@@ -37,11 +36,27 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 SPIN_SLICE = 0.1      # [s] the main thread runs Python's signal handlers at least this often
 
 
+class StopFlag:
+    """A stop request that a signal handler may set: no lock. Python runs a handler again when
+    a second signal comes while the first one's handler runs (launch and shells send SIGINT
+    twice); a threading.Event's set in both waited for the lock the first one held, for ever.
+    The loops that wait for it poll ``is_set`` between bounded spins."""
+
+    def __init__(self) -> None:
+        self._set = False
+
+    def set(self) -> None:
+        self._set = True
+
+    def is_set(self) -> bool:
+        return self._set
+
+
 class StopRequest:
     """SIGINT/SIGTERM handlers that only record the signal (``event``, ``received``)."""
 
     def __init__(self) -> None:
-        self.event = threading.Event()
+        self.event = StopFlag()
         self.received: list[int] = []
         self._previous: dict[int, Any] = {}
 
