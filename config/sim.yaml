@@ -13,7 +13,7 @@
     status_period: 0.2             # drive_status period [s]
     following_error_limit: 0.05    # larger |q_cmd - q| on any joint is reported as a fault [rad]
     spin: 0.0002                   # busy-wait this long before each cycle deadline [s]
-    max_lag: 0.005                 # a loop this late simulates the cycles up to now at once, publishing the last one's feedback only (the drives keep real time); 0 = run late cycles one by one, behind real time [s]
+    max_lag: 0.0                   # >0: the drives keep real time - a loop this late simulates the cycles up to now at once, publishing the last one's feedback only; 0 = late cycles one by one, the sim behind real time (absorbs the planner's stalls on a shared machine) [s]
     realtime_priority: 0           # >0: SCHED_FIFO priority of the node's threads if permitted
     auto_enable: true              # walk the drive to operation_enabled at start-up and after fault_reset
     watchdog: 0.02                 # a stream whose next setpoint is overdue this long (beyond jitter_buffer) while the arm moves -> fault setpoint_stream_lost [s]

@@ -23,12 +23,9 @@ def test_last_cycle_due_is_the_newest_cycle_begun_once_the_loop_is_too_late(n, t
         assert t0 + last * PERIOD_NS <= woke < t0 + (last + 1) * PERIOD_NS
 
 
-def _spin(executor):
-    from nurbs_interp_ros.ros import sim_node as sn
-    try:
-        executor.spin()
-    except sn.ros.ExternalShutdownException:       # the fixture's context shutdown
-        pass
+def _spin(executor, done):
+    while not done.is_set():
+        executor.spin_once(timeout_sec=0.05)
 
 
 @pytest.fixture
@@ -59,13 +56,17 @@ def sim_node(monkeypatch):
         node.pub_js.publish = slow
         ex = r.executors.SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
-        threading.Thread(target=_spin, args=(ex,), daemon=True).start()
-        made.append((node, ex, ctx))
+        done = threading.Event()
+        spinner = threading.Thread(target=_spin, args=(ex, done), daemon=True)
+        spinner.start()
+        made.append((node, ex, ctx, done, spinner))
         return node, stamps
 
     yield make
-    for node, ex, ctx in made:        # as ros.shutdown.run_node ends a node
+    for node, ex, ctx, done, spinner in made:      # as ros.shutdown.run_node ends a node
         node.shutdown(time.sleep)
+        done.set()
+        spinner.join(10)
         ex.shutdown()
         node.destroy_node()
         r.try_shutdown(context=ctx)
@@ -77,7 +78,10 @@ def _run(make, max_lag, seconds=2.0):
     node, stamps = make(max_lag)
     time.sleep(seconds)
     behind = time.time_ns() - node._pub_mark[2]
+    loop = node._thread
     node.shutdown(time.sleep)
+    loop.join(30)                      # (shutdown waits 1 s for it; a loaded machine may take longer)
+    assert not loop.is_alive()
     d = node.status_dict()
     # every cycle ran the drive and the physics; each one's feedback went out or was counted
     assert d["cycles"] == len(stamps) + d["feedback_skipped"], d
