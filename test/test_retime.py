@@ -6,7 +6,7 @@ scipy quadrature of |C'(u)|."""
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
@@ -111,6 +111,10 @@ def cap_of(run, scale):
 
 @SLOW
 @given(where=st.floats(0.0, 0.995), scale=SCALES, chunk=st.sampled_from([50, 500]))
+# found by hypothesis: accelerating (a = 1311 mm/s^2) 3.6 mm before a critical point that the
+# higher cap makes a junction, too near to reach at a = 0; every time-optimal transition to the
+# junctions beyond passed it too fast (no transition: the override was refused)
+@example(where=0.77734375, scale=1.5, chunk=500)
 def test_butterfly_retime_keeps_every_limit(butterfly, where, scale, chunk):
     i = int(where * (butterfly.smp.t.size - 1))
     start = butterfly.state(i)

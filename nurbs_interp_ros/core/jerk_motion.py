@@ -139,6 +139,24 @@ def transition_motion(st, plim, v_end: float, distance: float) -> JerkMotion | N
     return ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_end, cap, distance)
 
 
+def settled_transition_motion(st, plim, v_end: float, distance: float) -> JerkMotion | None:
+    """A state still accelerating (a > 0) first ends its acceleration at once (jerk -J, to the
+    speed that gives, at or below the cap), then the position-interface motion to (distance,
+    v_end, a = 0): slower near the state than the time-optimal motion, which accelerates on and
+    can pass a junction just ahead too fast. None where there is no such motion."""
+    cap = plim.v_max
+    if st.a <= 0.0:
+        return None
+    v_settled = st.v + st.a * st.a / (2.0 * plim.j_max)
+    if v_settled > cap:
+        return None
+    first = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_settled, 2.0 * max(st.v, cap) + 1.0)
+    if first is None or first.s_end >= distance:
+        return None
+    rest = ruckig_motion(first.v_end, 0.0, plim.a_max, plim.j_max, v_end, cap, distance - first.s_end)
+    return None if rest is None else _then(first, rest)
+
+
 def _never_faster(m: JerkMotion, brake: JerkMotion, cap: float) -> bool:
     """m's speed <= max(the brake's, cap) at every 0.25 ms (the brake: time-optimal to the cap)."""
     t = np.linspace(0.0, m.duration, max(int(m.duration / 2.5e-4), 2) + 1)

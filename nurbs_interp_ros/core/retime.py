@@ -11,7 +11,8 @@ The windowed planner (``lookahead``) started from a :class:`~.path_state.PathSta
 * **re-timing** (a moving state): a *transition* from (s, v, a) to a junction J ahead, reached at
   a = 0 with a speed v_J, by a 1-DOF Ruckig position-interface trajectory (velocity in [0, cap],
   |a| <= A, |j| <= J; above the cap, the time-optimal brake to the cap comes first,
-  :func:`transition_motion`). v_J is at most the junction's speed in
+  :func:`transition_motion`; where that passes a junction before J too fast, a state still
+  accelerating ends its acceleration first, :func:`settled_transition_motion`). v_J is at most the junction's speed in
   the backward envelope of the window with the new cap (so the window, started at J with v_J,
   scans feasibly), and the largest such speed, found by bisection, for which every transition
   sample keeps the centripetal and chord-error limits (:func:`~.repair.allowed_speed`) and the
@@ -30,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .jerk_motion import JerkMotion, ruckig_motion, transition_motion
+from .jerk_motion import JerkMotion, ruckig_motion, settled_transition_motion, transition_motion
 from .lookahead_window import BlockClock
 from .plan import Block, Junction, PlanningError
 from .repair import REPAIR_ABS_FLOOR, REPAIR_DETECT_TOLERANCE, allowed_speed
@@ -130,9 +131,14 @@ def _attempt(pl, st, jn: int, v_end: float, feed_cap: float):
         return "low", None
     inner = [i for i in range(1, jn) if w.reason[i] not in _CAP_ONLY]
     if inner:
-        vi = motion.speed_at_distance(np.array([w.s[i] - st.s for i in inner]))
-        if np.any(vi > np.array([w.limit[i] for i in inner]) * (1.0 + REPAIR_DETECT_TOLERANCE)):
-            return "high", None
+        at = np.array([w.s[i] - st.s for i in inner])
+        limit = np.array([w.limit[i] for i in inner]) * (1.0 + REPAIR_DETECT_TOLERANCE)
+        if np.any(motion.speed_at_distance(at) > limit):
+            # a state accelerating towards a junction too near to reach at a = 0: end the
+            # acceleration first (as the running plan passes it), then on to junction jn
+            motion = settled_transition_motion(st, plim, v_end, w.s[jn] - st.s)
+            if motion is None or np.any(motion.speed_at_distance(at) > limit):
+                return "high", None
     smp = _samples(pl, st, motion, stop=False)
     chk = _check(pl, st, smp, feed_cap)
     res = TransitionResult(junction=jn, speed=v_end, motion=motion, samples=smp, check=chk)
