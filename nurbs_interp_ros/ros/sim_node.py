@@ -18,10 +18,11 @@ drive, ros.diagnostics) every ``diagnostics_period`` and on every change.
 
 The loop runs on absolute perf_counter_ns deadlines (ros.realtime.sleep_until: sleep, then
 spin) and chooses each cycle's setpoint by its stamp against the cycle's nominal system time.
-The drives keep real time: a loop that wakes more than ``max_lag`` after a cycle's deadline
-(a loaded machine) simulates every cycle up to now at once - each plays its due setpoint, every
-drive check and the physics run - and publishes the feedback of the last one only (counted as
-``feedback_skipped``); no cycle of the drive is ever skipped.
+With ``max_lag`` > 0 the drives keep real time: a loop that wakes more than ``max_lag`` after a
+cycle's deadline (a loaded machine) simulates every cycle up to now at once - each plays its due
+setpoint, every drive check and the physics run - and publishes the feedback of the last one
+only (counted as ``feedback_skipped``); no cycle of the drive is ever skipped. With 0 (the
+default) a late loop runs its cycles one by one, behind real time, each with its feedback.
 
 On SIGINT/SIGTERM (ros.shutdown.run_node) the sim first plays a running stream out (the
 planner's stop, which the same signal started) until no setpoint is due for ``stream_gap``, at
@@ -199,7 +200,6 @@ class SimNode(ros.rclpy.node.Node):
             sleep_until(deadline, spin_ns)
             woke = time.perf_counter_ns()
             late = woke - deadline
-            self._late_ring[n % 10_000] = late * 1e-6
             if late > self.max_lateness_ns:
                 self.max_lateness_ns = late
             if late > PERIOD_NS:
@@ -218,7 +218,10 @@ class SimNode(ros.rclpy.node.Node):
             self.feedback_skipped += last - n
             publish(s, t0 + last * PERIOD_NS + wall_off, last // js_every > (n - 1) // js_every,
                     last // tool_every > (n - 1) // tool_every)
-            self._busy_ring[n % 10_000] = (time.perf_counter_ns() - woke) * 1e-6
+            busy = (time.perf_counter_ns() - woke) * 1e-6
+            for k in range(n, last + 1):       # per cycle: its start's lateness, a share of the work
+                self._late_ring[k % 10_000] = (late - (k - n) * PERIOD_NS) * 1e-6
+                self._busy_ring[k % 10_000] = busy / (last - n + 1)
             n = last + 1
 
     def _cycle_fn(self):
