@@ -246,7 +246,10 @@ def start_recorder(watcher, bag, nodes=("sim_node", "planner_node")):
     from nurbs_interp_ros.ros.record import Recorder, _typestore
     topics = {f"{NAMESPACE}/{t}": ty for t, ty in TOPICS.items()}
     topics["/diagnostics"] = "diagnostic_msgs/msg/DiagnosticArray"
-    rec = Recorder(watcher.node, topics, bag, ros=watcher.ros)
+    # readers that hold 10 s of the 1 kHz topics: this test process stalled for 2 s once under
+    # CI load (a 1989 ms gap in the recorded joint_states), and a 1000-deep reader kept only the
+    # newest of a job's setpoints
+    rec = Recorder(watcher.node, topics, bag, ros=watcher.ros, depth=10_000)
     out = Recording(rec, Path(bag))
     store, record = _typestore(), rec._on_sample
 
@@ -324,7 +327,10 @@ def assert_nothing_lost(data, recording):
         for topic in ("joint_setpoints", "tool_setpoint"):
             got = sum(end["first_stamp_ns"] <= stamp_of(m.header.stamp) <= end["last_stamp_ns"]
                       for _, m in data[topic])
-            assert got == end["published"][topic], (end["job"], topic, got, end["published"])
+            assert got == end["published"][topic], (
+                end["job"], topic, got, end["published"], "job", end["first_stamp_ns"],
+                end["last_stamp_ns"], "recording matched", recording.matched_ns, "cut",
+                recording.cut_ns, "first recorded", min((t for t, _ in data[topic]), default=None))
     starts = [s for s in ps if s["state"] == "started"]
     if len(starts) == len(ends):               # every job streamed in the bag ended in it
         assert len(data["feed"]) == sum(e["published"]["feed"] for e in ends)

@@ -84,8 +84,9 @@ def _run(make, max_lag, seconds=2.0):
     assert not loop.is_alive()
     d = node.status_dict()
     # every cycle ran the drive and the physics; each one's feedback went out or was counted
-    assert d["cycles"] == len(stamps) + d["feedback_skipped"], d
-    assert node._pub_mark[0] == len(stamps) and node._pub_mark[2] == stamps[-1]
+    # (the node's own count: its loop starts in __init__, a cycle or two before the wrapper)
+    assert d["cycles"] == node._pub_mark[0] + d["feedback_skipped"], d
+    assert 0 <= node._pub_mark[0] - len(stamps) < 50 and node._pub_mark[2] == stamps[-1]
     # whole cycles apart (the stamps follow the system clock's slew: a few ns per cycle)
     cycles = [round((b - a) / PERIOD_NS) for a, b in zip(stamps, stamps[1:])]
     assert min(cycles) >= 1
