@@ -228,12 +228,13 @@ class Recording:
     heard: dict = field(default_factory=dict)     # node -> its first /diagnostics in the bag
     matched_ns: int = 0
     cut_ns: int = 0
+    written: dict = field(default_factory=dict)   # topic -> samples the recorder wrote
 
     def stop(self):
         """Stop DELIVERY_S after now (the cut) and read the bag."""
         self.cut_ns = time.time_ns()
         time.sleep(DELIVERY_S)
-        self.rec.stop()
+        self.written = {k.removeprefix(NAMESPACE + "/"): v for k, v in self.rec.stop().items()}
         return bag_data(self.bag)
 
 
@@ -282,6 +283,10 @@ def assert_nothing_lost(data, recording):
     drive_status (their ``published`` counts up to ``published_through_ns``), /diagnostics
     between two drive_status or two planner_status, drive_status and planner_status numbered
     without a gap; returns the number of sim intervals checked."""
+    # the bag holds every sample the recorder wrote (nurbs_record's Recorder and the MCAP file)
+    for topic, n in recording.written.items():
+        assert len(data.get(topic, [])) == n, ("written, in the bag", topic, n, len(data.get(topic, [])))
+
     def window(topic):
         return [d for d in (json.loads(m.data) for _, m in data[topic])
                 if recording.matched_ns <= d["stamp_ns"] <= recording.cut_ns]
@@ -330,7 +335,8 @@ def assert_nothing_lost(data, recording):
             assert got == end["published"][topic], (
                 end["job"], topic, got, end["published"], "job", end["first_stamp_ns"],
                 end["last_stamp_ns"], "recording matched", recording.matched_ns, "cut",
-                recording.cut_ns, "first recorded", min((t for t, _ in data[topic]), default=None))
+                recording.cut_ns, "first recorded", min((t for t, _ in data[topic]), default=None),
+                "written", recording.written.get(topic), "in the bag", len(data[topic]))
     starts = [s for s in ps if s["state"] == "started"]
     if len(starts) == len(ends):               # every job streamed in the bag ended in it
         assert len(data["feed"]) == sum(e["published"]["feed"] for e in ends)
