@@ -76,6 +76,42 @@ def test_the_distance_horizon_covers_a_path_stop(robot, robot_cfg, butterfly_chu
     assert js.min_ahead >= h.setpoints and js.min_ahead_distance >= h.distance
 
 
+def test_the_first_chunk_waits_for_its_own_stop_plus_the_margin_only(robot, robot_cfg, butterfly_chunks):
+    """first_stop: the first chunk (from rest, slow at its end) is handed on once the check covers
+    the path stop from its last sample (Ruckig, computed here on its own) plus the margin; the
+    joints are those of the stream without it, and every later chunk still waits for the
+    horizon."""
+    import ruckig
+    doc = butterfly_chunks[0]
+    chunks = list(plan_lookahead(doc, lookahead=LookaheadConfig(chunk_samples=100, first_chunk_samples=100)))
+    lim, h, margin = doc.limits, stop_horizon(doc.limits), 250
+
+    def make(first_stop):
+        return JointStream(chunks, PenIk(robot, robot_cfg.ik), pen_down_rotation(robot_cfg.placement), robot,
+                           robot_cfg.limits, lim.period, doc.length_scale_to_m, robot_cfg.placement,
+                           h.setpoints, horizon_distance=h.distance, first_stop=first_stop)
+    js = make((lim.max_tangential_acceleration, lim.max_jerk, margin))
+    out, exc = run(js)
+    ref, ref_exc = run(make(None))
+    assert exc is None and ref_exc is None
+    assert np.array_equal(np.concatenate([c.q for c in out]), np.concatenate([c.q for c in ref]))
+    first = out[0].samples
+    inp = ruckig.InputParameter(1)
+    inp.control_interface = ruckig.ControlInterface.Velocity
+    inp.current_position, inp.current_velocity = [0.0], [float(first.v[-1])]
+    inp.current_acceleration = [float(first.a[-1])]
+    inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
+    inp.max_velocity, inp.max_acceleration = [10.0 * lim.feedrate], [lim.max_tangential_acceleration]
+    inp.max_jerk = [lim.max_jerk]
+    traj = ruckig.Trajectory(1)
+    ruckig.Ruckig(1).calculate(inp, traj)
+    stop_s, stop_n = traj.at_time(traj.duration)[0][0], int(np.ceil(traj.duration / lim.period))
+    assert 0 < first.v[-1] < lim.feedrate
+    assert js.first_ahead >= stop_n + margin and js.first_ahead_distance >= stop_s
+    assert js.first_ahead < h.setpoints          # what it saves: the rest of the horizon's IK
+    assert js.min_ahead >= h.setpoints and js.min_ahead_distance >= h.distance   # the later chunks
+
+
 def _late_position_limit(q, after):
     """A tighter position limit first crossed after setpoint ``after`` (some joint, some side)."""
     for j in range(6):

@@ -57,11 +57,20 @@ def stop_horizon(limits, margin_s: float = 0.25) -> StopHorizon:
 def path_stop_distance(v: float, a: float, a_max: float, j_max: float, period: float) -> float:
     """Path length of the time-optimal jerk-limited stop from (v, a) to rest (Ruckig, as the
     node's stop along the path), plus two periods at v for its period grid; inf if none is found."""
+    return path_stop_extent(v, a, a_max, j_max, period)[0]
+
+
+def path_stop_extent(v: float, a: float, a_max: float, j_max: float, period: float) -> tuple[float, int]:
+    """(:func:`path_stop_distance`, the stop's duration in setpoints, rounded up, plus the two
+    periods); (inf, a large count) if no stop is found."""
     from ..core.jerk_motion import ruckig_motion
     if v <= 0.0 and a <= 0.0:
-        return 0.0
+        return 0.0, 0
     m = ruckig_motion(max(v, 0.0), a, a_max, j_max, 0.0, 2.0 * max(v, 0.0) + 1.0)
-    return np.inf if m is None else float(m.s_end) + 2.0 * max(v, 0.0) * period
+    if m is None:
+        return np.inf, np.iinfo(np.int64).max
+    return (float(m.s_end) + 2.0 * max(v, 0.0) * period,
+            int(np.ceil(float(m.duration) / period - 1e-9)) + 2)
 
 
 @dataclass(frozen=True)
@@ -116,7 +125,8 @@ class JointStream:
                  period: float, scale_to_m: float, placement: PlacementConfig, horizon: int,
                  q_start: np.ndarray | None = None, horizon_distance: float = 0.0,
                  start_index: int = 0, before: tuple | None = None, figures_from: "JointStream | None" = None,
-                 trusted_s: float = -np.inf, stop_limits: tuple | None = None):
+                 trusted_s: float = -np.inf, stop_limits: tuple | None = None,
+                 first_stop: tuple | None = None):
         if int(horizon) < 1:
             raise ValueError(f"horizon: must be >= 1 setpoint, got {horizon!r}")
         self.source, self.ik, self.rotation, self.robot = chunks, ik, np.asarray(rotation, float), robot
@@ -142,6 +152,15 @@ class JointStream:
         self.trusted_s, self.trusted_releases = float(trusted_s), 0
         self.released = 0             # chunks handed on
         self.stop_limits = stop_limits
+        # A job's first chunk starts from rest and ends slow: ``first_stop`` (A, J of the path,
+        # margin setpoints) hands it on once the check reaches the path stop from its own last
+        # setpoint (Ruckig: distance and duration) plus the margin beyond it, instead of the
+        # horizon's bound for a stop from the feedrate, which every later chunk waits for. The
+        # check is then as far ahead of the stream as a stop from where the stream is needs, plus
+        # the margin, from the first setpoint on; it saves the IK of most of the horizon before
+        # the first setpoint (the time to the first setpoint, issue 12).
+        self.first_stop = first_stop
+        self.first_ahead = self.first_ahead_distance = None    # checked beyond the first chunk
         # called every INTERRUPT_EVERY setpoints of IK (ros.stream_worker: a message from the
         # node that re-times the job ends this stream's work at once by raising)
         self.interrupt = None
@@ -262,7 +281,12 @@ class JointStream:
                 s_end = float(head.samples.s[-1])
                 s_checked = self._s_at(pending, pending.checked - 1) if ahead >= 0 else -np.inf
                 stop = self._stop_distance(head)
-                if self.stop_limits is None:          # a job's plan: the horizon's bound
+                if self.stop_limits is None and self.released == 0 and self.first_stop is not None:
+                    a_max, j_max, margin = self.first_stop   # a job's first chunk: its own stop
+                    sm = head.samples
+                    d, n = path_stop_extent(float(sm.v[-1]), float(sm.a[-1]), a_max, j_max, self.period)
+                    full = ahead >= n + int(margin) and s_checked - s_end >= d
+                elif self.stop_limits is None:        # a job's plan: the horizon's bound
                     full = ahead >= self.horizon and s_checked - s_end >= stop
                 else:                                 # a re-timed plan: the stop's own distance
                     full = ahead >= 0 and s_checked - s_end >= stop
@@ -272,6 +296,9 @@ class JointStream:
                 if not full:
                     self.trusted_releases += 1
             pending.chunks.pop(0)
+            if self.released == 0 and not final:
+                self.first_ahead = ahead
+                self.first_ahead_distance = s_checked - s_end
             self.released += 1
             if not final and ahead >= self.horizon:
                 self.min_ahead = min(self.min_ahead, ahead)

@@ -257,8 +257,11 @@ def start_stream_job(doc, planner_cfg, robot_cfg: RobotConfig, *, period: float 
     horizon = stop_horizon(replace(doc.limits, feedrate=max(float(feed_scale), MIN_FEED_SCALE) * doc.limits.feedrate),
                            margin_s)
     scale = float(doc.length_scale_to_m)
+    lim = doc.limits
     stream = JointStream(planner, ik, rotation, robot, robot_cfg.limits, period, scale, robot_cfg.placement,
-                         horizon.setpoints, horizon_distance=horizon.distance)
+                         horizon.setpoints, horizon_distance=horizon.distance,
+                         first_stop=(lim.max_tangential_acceleration, lim.max_jerk,
+                                     int(np.ceil(margin_s / period - 1e-9))))
     rest = iter(stream)
     first = next(rest)
     return StreamJob(doc, planner, stream, first, horizon, rotation, scale, period, rest,
