@@ -97,7 +97,7 @@ def bench_reaction(quick: bool) -> list[dict]:
     import sys
     doc = read_document(json.loads((Path(__file__).resolve().parent / "data" / "butterfly.json").read_text()))
     robot_cfg = load_robot_config()
-    warm_up(robot_cfg)
+    warm_up(robot_cfg, planner_config())
     interval = sys.getswitchinterval()
     sys.setswitchinterval(2e-4)        # as planner_node runs (ros.planner_node.main)
     try:

@@ -31,7 +31,12 @@ BUFFER = load_params("demo.yaml", "sim_node")["jitter_buffer"]
 WATCHDOG = SIM["watchdog"]
 FEEDBACK_TIMEOUT = PLANNER["feedback_timeout"]
 LATENCY_BAR_NS = 100_000_000           # detection of a dead node: <= 100 ms beyond its timeout
-TRACKING = 1.1                         # measured / commanded acceleration and jerk, at most
+# measured / commanded acceleration and jerk, at most: the MuJoCo arm's PD tracking of a stop
+# whose slowest joint runs at the limit overshoots it by what the stop's start state excites
+# (measured 1.044-1.085 in 12 quiet runs of this module; 1.103 on joint1 once, in the CI at
+# 0dc0d7f, with the 1.1 then used here). A stop beyond the drive's limits (test_drive checks the
+# commanded one exactly) shows up as far more than this.
+TRACKING = 1.15
 DOC = read_document(json.dumps({**CURVE, "id": "doc"}))
 
 

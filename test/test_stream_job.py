@@ -142,9 +142,12 @@ def test_the_planning_process_serves_job_after_job_and_a_stopped_job_leaks_nothi
     local = start_stream_job(doc, cfg, CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik))
     q_local = np.concatenate([c.q for c in local.chunks()])
     sw.shut_down_servers()
-    assert sw.warm_up(CFG)
+    server = sw.warm_up(CFG, cfg)              # with its warm-up plan (of the butterfly)
+    assert server is not None and server.warm_up_problem is None, server.warm_up_problem
     first = sw.RemoteStreamJob(doc, cfg, CFG, 1e-3)
     pid = first._server.proc.pid
+    assert pid == server.proc.pid              # the warmed-up server, its plan as without it:
+    assert np.array_equal(first.first.q, q_local[:len(first.first)])
     it = first.chunks()
     next(it), next(it)                         # two chunks taken, more on their way (credit 3)
     first.close()
@@ -162,6 +165,23 @@ def test_the_planning_process_serves_job_after_job_and_a_stopped_job_leaks_nothi
         assert np.array_equal(third.first.q, q_local[:len(third.first)])
     finally:
         third.close()
+        sw.shut_down_servers()
+
+
+def test_a_failed_warm_up_plan_is_reported_and_the_server_still_serves(chain):
+    from nurbs_interp_ros.ros import stream_worker as sw
+    doc, cfg = chain
+    sw.shut_down_servers()
+    try:
+        server = sw.warm_up(CFG, "not a planner config")
+        assert server is not None and "Traceback" in server.warm_up_problem, server.warm_up_problem
+        assert "AttributeError" in server.warm_up_problem
+        job = sw.RemoteStreamJob(doc, cfg, CFG, 1e-3)
+        try:
+            assert job._server is server and len(job.first) > 0
+        finally:
+            job.close()
+    finally:
         sw.shut_down_servers()
 
 

@@ -48,14 +48,36 @@ class _Models:
         return self._built[key]
 
 
-def serve(conn, robot_cfg) -> None:
+def _warm_plan(models, robot_cfg, planner_cfg) -> str | None:
+    """Plan the packaged butterfly up to its first chunk and drop it, so that the process's first
+    job does not pay the first plan's one-time costs (measured, the planning process's first chunk
+    of the butterfly: 0.34-0.39 CPU s cold against 0.20-0.26 warm). The IK keeps no state between
+    solves, and the job's caches are its own: the next job plans as without it. Returns None, or
+    the traceback when it failed (the server serves all the same; its first job is then slower)."""
+    from nurbs_interp_ros.config import load_document
+    from nurbs_interp_ros.robot.stream_job import start_stream_job
+    from nurbs_interp_ros.ros.tools import BUTTERFLY
+    try:
+        robot, ik = models.get(robot_cfg)
+        start_stream_job(load_document(BUTTERFLY), planner_cfg, robot_cfg, robot=robot, ik=ik)
+    except Exception:  # noqa: BLE001 - reported with "ready" and logged by the node
+        return traceback.format_exc()
+    return None
+
+
+def serve(conn, robot_cfg, warm_planner_cfg=None) -> None:
     """The planning server's main loop: ("job", n, ...) messages, one job at a time; anything
-    addressed to a job no longer running is ignored. Ends when the node closes the pipe."""
+    addressed to a job no longer running is ignored. Ends when the node closes the pipe. With
+    ``warm_planner_cfg`` (and ``robot_cfg``) it first plans a built-in job (_warm_plan); "ready"
+    carries that warm-up's failure, if any."""
     models = _Models()
     try:
+        problem = None
         if robot_cfg is not None:
             models.get(robot_cfg)
-        conn.send(("ready",))
+            if warm_planner_cfg is not None:
+                problem = _warm_plan(models, robot_cfg, warm_planner_cfg)
+        conn.send(("ready", problem))
         pending = None
         while True:
             msg = pending or conn.recv()

@@ -48,10 +48,11 @@ def _context():
 class PlanningServer:
     """One planning process and its pipe (see the module docstring); ``busy`` while a job uses it."""
 
-    def __init__(self, robot_cfg=None, timeout: float = 120.0):
+    def __init__(self, robot_cfg=None, timeout: float = 120.0, warm_planner_cfg=None):
         ctx = _context()
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=serve, args=(child, robot_cfg), name="windowed_planner", daemon=True)
+        self.proc = ctx.Process(target=serve, args=(child, robot_cfg, warm_planner_cfg),
+                                name="windowed_planner", daemon=True)
         self.proc.start()
         child.close()
         self.busy = False
@@ -62,6 +63,7 @@ class PlanningServer:
         msg = self.recv()
         if msg[0] != "ready":
             raise RuntimeError(f"windowed planner process: unexpected {msg[0]!r} at start")
+        self.warm_up_problem = msg[1]      # the warm-up plan's traceback, or None
 
     def alive(self) -> bool:
         return self.proc.is_alive() and not self.conn.closed
@@ -95,17 +97,18 @@ _LOCK = threading.Lock()
 _NUMBERS = itertools.count(1)
 
 
-def warm_up(robot_cfg=None) -> bool:
-    """Start a planning server now (imports done, ``robot_cfg``'s model built), so the first job
-    does not wait; False if it could not be started (a job then tries again, and fails with the
-    reason)."""
+def warm_up(robot_cfg=None, planner_cfg=None) -> PlanningServer | None:
+    """Start a planning server now (imports done, ``robot_cfg``'s model built and, with
+    ``planner_cfg``, a built-in job planned to its first chunk: stream_server._warm_plan), so the
+    first job does not wait; None if it could not be started (a job then tries again, and fails
+    with the reason). The server's ``warm_up_problem`` says why a warm-up plan failed."""
     try:
-        server = PlanningServer(robot_cfg)
+        server = PlanningServer(robot_cfg, warm_planner_cfg=planner_cfg)
     except (OSError, RuntimeError):
-        return False
+        return None
     with _LOCK:
         _SERVERS.append(server)
-    return True
+    return server
 
 
 def _take_server(robot_cfg) -> PlanningServer:
