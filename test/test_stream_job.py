@@ -173,9 +173,16 @@ def test_a_failed_warm_up_plan_is_reported_and_the_server_still_serves(chain):
     doc, cfg = chain
     sw.shut_down_servers()
     try:
-        server = sw.warm_up(CFG, "not a planner config")
+        logged = []
+
+        class Log:
+            def error(self, text):
+                logged.append(text)
+        server = sw.warm_up(CFG, "not a planner config", Log())
         assert server is not None and "Traceback" in server.warm_up_problem, server.warm_up_problem
         assert "AttributeError" in server.warm_up_problem
+        assert logged == [f"windowed planner: the warm-up plan failed (a bug; the first job will be "
+                          f"slower):\n{server.warm_up_problem}"]
         job = sw.RemoteStreamJob(doc, cfg, CFG, 1e-3)
         try:
             assert job._server is server and len(job.first) > 0

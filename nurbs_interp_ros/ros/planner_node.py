@@ -242,14 +242,7 @@ class PlannerNode(ros.rclpy.node.Node):
     # ------------------------------------------------------------------ planning
     def _plan_loop(self) -> None:
         set_normal_scheduling()
-        # the windowed planner's process, before any job, with a first plan done in it
-        server = warm_up(self.robot_cfg, self.planner_cfg)
-        if server is None:
-            self.log.warning("windowed planner: its process could not be started ahead; the "
-                             "first job starts it")
-        elif server.warm_up_problem:
-            self.log.error("windowed planner: the warm-up plan failed (a bug; the first job will "
-                           f"be slower):\n{server.warm_up_problem}")
+        warm_up(self.robot_cfg, self.planner_cfg, self.log)   # the planning process, a first plan
         while not self._stop.is_set():
             # Plan only while nothing streams: planning in this process competes with the
             # streamer for the GIL (measured: lateness p99 47 -> 219 ms on 2 shared vCPUs).

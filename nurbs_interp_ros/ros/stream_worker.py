@@ -97,17 +97,24 @@ _LOCK = threading.Lock()
 _NUMBERS = itertools.count(1)
 
 
-def warm_up(robot_cfg=None, planner_cfg=None) -> PlanningServer | None:
+def warm_up(robot_cfg=None, planner_cfg=None, log=None) -> PlanningServer | None:
     """Start a planning server now (imports done, ``robot_cfg``'s model built and, with
     ``planner_cfg``, a built-in job planned to its first chunk: stream_server._warm_plan), so the
     first job does not wait; None if it could not be started (a job then tries again, and fails
-    with the reason). The server's ``warm_up_problem`` says why a warm-up plan failed."""
+    with the reason). The server's ``warm_up_problem`` says why a warm-up plan failed; ``log``
+    (a node's logger) gets that as an error and a failed start as a warning."""
     try:
         server = PlanningServer(robot_cfg, warm_planner_cfg=planner_cfg)
-    except (OSError, RuntimeError):
+    except (OSError, RuntimeError) as exc:
+        if log is not None:
+            log.warning(f"windowed planner: its process could not be started ahead ({exc}); "
+                        "the first job starts it")
         return None
     with _LOCK:
         _SERVERS.append(server)
+    if log is not None and server.warm_up_problem:
+        log.error("windowed planner: the warm-up plan failed (a bug; the first job will be "
+                  f"slower):\n{server.warm_up_problem}")
     return server
 
 
