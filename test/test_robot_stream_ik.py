@@ -76,40 +76,61 @@ def test_the_distance_horizon_covers_a_path_stop(robot, robot_cfg, butterfly_chu
     assert js.min_ahead >= h.setpoints and js.min_ahead_distance >= h.distance
 
 
-def test_the_first_chunk_waits_for_its_own_stop_plus_the_margin_only(robot, robot_cfg, butterfly_chunks):
-    """first_stop: the first chunk (from rest, slow at its end) is handed on once the check covers
-    the path stop from its last sample (Ruckig, computed here on its own) plus the margin; the
-    joints are those of the stream without it, and every later chunk still waits for the
-    horizon."""
+def _ruckig_stop(v, a, a_max, j_max):
+    """Duration and length of the time-optimal stop to rest from (v, a) (Ruckig, velocity
+    interface), computed here on its own."""
     import ruckig
+    inp = ruckig.InputParameter(1)
+    inp.control_interface = ruckig.ControlInterface.Velocity
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [float(v)], [float(a)]
+    inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [1e6], [a_max], [j_max]
+    traj = ruckig.Trajectory(1)
+    ruckig.Ruckig(1).calculate(inp, traj)
+    return traj.duration, traj.at_time(traj.duration)[0][0]
+
+
+def test_each_chunk_waits_for_its_own_stop_plus_the_margin(robot, robot_cfg, butterfly_chunks):
+    """own_stop: a chunk is handed on once the check covers the path stop from its own last
+    sample (Ruckig, computed here) plus the margin; seen from outside, by how far the stream had
+    pulled its source when it handed each chunk on. The joints are those of the stream without
+    it; the first chunk (from rest, slow at its end) needs far less than the horizon's bound."""
     doc = butterfly_chunks[0]
     chunks = list(plan_lookahead(doc, lookahead=LookaheadConfig(chunk_samples=100, first_chunk_samples=100)))
     lim, h, margin = doc.limits, stop_horizon(doc.limits), 250
+    total = sum(len(c) for c in chunks)
+    s_all = np.concatenate([c.s for c in chunks])
 
-    def make(first_stop):
-        return JointStream(chunks, PenIk(robot, robot_cfg.ik), pen_down_rotation(robot_cfg.placement), robot,
+    def make(own_stop, source):
+        return JointStream(source, PenIk(robot, robot_cfg.ik), pen_down_rotation(robot_cfg.placement), robot,
                            robot_cfg.limits, lim.period, doc.length_scale_to_m, robot_cfg.placement,
-                           h.setpoints, horizon_distance=h.distance, first_stop=first_stop)
-    js = make((lim.max_tangential_acceleration, lim.max_jerk, margin))
-    out, exc = run(js)
-    ref, ref_exc = run(make(None))
-    assert exc is None and ref_exc is None
+                           h.setpoints, horizon_distance=h.distance, own_stop=own_stop)
+    pulled = [0]
+
+    def source():
+        for c in chunks:
+            pulled[0] += len(c)
+            yield c
+    out, at_release = [], []
+    for c in make((lim.max_tangential_acceleration, lim.max_jerk, margin), source()):
+        out.append(c)
+        at_release.append(pulled[0])
+    ref, ref_exc = run(make(None, iter(chunks)))
+    assert ref_exc is None
     assert np.array_equal(np.concatenate([c.q for c in out]), np.concatenate([c.q for c in ref]))
-    first = out[0].samples
-    inp = ruckig.InputParameter(1)
-    inp.control_interface = ruckig.ControlInterface.Velocity
-    inp.current_position, inp.current_velocity = [0.0], [float(first.v[-1])]
-    inp.current_acceleration = [float(first.a[-1])]
-    inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
-    inp.max_velocity, inp.max_acceleration = [10.0 * lim.feedrate], [lim.max_tangential_acceleration]
-    inp.max_jerk = [lim.max_jerk]
-    traj = ruckig.Trajectory(1)
-    ruckig.Ruckig(1).calculate(inp, traj)
-    stop_s, stop_n = traj.at_time(traj.duration)[0][0], int(np.ceil(traj.duration / lim.period))
-    assert 0 < first.v[-1] < lim.feedrate
-    assert js.first_ahead >= stop_n + margin and js.first_ahead_distance >= stop_s
-    assert js.first_ahead < h.setpoints          # what it saves: the rest of the horizon's IK
-    assert js.min_ahead >= h.setpoints and js.min_ahead_distance >= h.distance   # the later chunks
+    ahead_first = None
+    for c, n_pulled in zip(out, at_release):
+        if n_pulled == total:
+            break                                    # the source's end: the rest goes out at once
+        checked = n_pulled - 1                       # each checked setpoint needs its successor
+        end = c.k0 + len(c)
+        duration, length = _ruckig_stop(c.samples.v[-1], c.samples.a[-1], lim.max_tangential_acceleration,
+                                        lim.max_jerk)
+        assert checked - end >= int(np.ceil(duration / lim.period)) + margin, (c.k0, checked, end, duration)
+        assert s_all[checked - 1] - c.samples.s[-1] >= length, (c.k0, length)
+        ahead_first = checked - end if ahead_first is None else ahead_first
+    assert 0 < out[0].samples.v[-1] < lim.feedrate
+    assert ahead_first is not None and ahead_first < h.setpoints    # what it saves before motion
 
 
 def _late_position_limit(q, after):

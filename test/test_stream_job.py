@@ -97,7 +97,7 @@ def test_a_problem_ahead_leaves_room_for_a_stop_along_the_path(robot, chain):
     feed.close()
     exc = feed.problem
     assert isinstance(exc, PlanRejected) and exc.index >= late and exc.joint == robot.joint_names[0]
-    assert len(rows) <= exc.index - job.horizon.setpoints
+    assert len(rows) <= exc.index - 250         # the stop from the last row plus the 0.25 s margin
     # the stop along the path from the last setpoint handed over, as the node builds it
     u0, s0_m, v0_m, a0_m = rows[-1][3][:4]
     s0, v0, a0 = s0_m / job.scale, v0_m / job.scale, a0_m / job.scale
@@ -177,17 +177,43 @@ def test_a_failed_warm_up_plan_is_reported_and_the_server_still_serves(chain):
 
         class Log:
             def error(self, text):
-                logged.append(text)
+                logged.append(("error", text))
+
+            def warning(self, text):
+                logged.append(("warning", text))
         server = sw.warm_up(CFG, "not a planner config", Log())
-        assert server is not None and "Traceback" in server.warm_up_problem, server.warm_up_problem
-        assert "AttributeError" in server.warm_up_problem
-        assert logged == [f"windowed planner: the warm-up plan failed (a bug; the first job will be "
-                          f"slower):\n{server.warm_up_problem}"]
+        assert server is not None and set(server.warm_up_problem) == {"error"}, server.warm_up_problem
+        text = server.warm_up_problem["error"]
+        assert "Traceback" in text and "AttributeError" in text
+        assert logged == [("error", "windowed planner: the warm-up plan failed (a bug; the first job "
+                                    f"will be slower):\n{text}")]
         job = sw.RemoteStreamJob(doc, cfg, CFG, 1e-3)
         try:
             assert job._server is server and len(job.first) > 0
         finally:
             job.close()
+    finally:
+        sw.shut_down_servers()
+
+
+def test_a_warm_up_plan_the_robot_cannot_reach_is_a_warning_not_a_bug(chain):
+    from nurbs_interp_ros.ros import stream_worker as sw
+    doc, cfg = chain
+    slow = CFG.replace(limits={"velocity_scale": 0.01})      # the butterfly refused by the start-up check
+    sw.shut_down_servers()
+    logged = []
+
+    class Log:
+        def error(self, text):
+            logged.append(("error", text))
+
+        def warning(self, text):
+            logged.append(("warning", text))
+    try:
+        server = sw.warm_up(slow, cfg, Log())
+        assert server is not None and set(server.warm_up_problem) == {"rejected"}, server.warm_up_problem
+        assert "PlanRejected" in server.warm_up_problem["rejected"]
+        assert [kind for kind, _ in logged] == ["warning"] and "does not suit" in logged[0][1]
     finally:
         sw.shut_down_servers()
 

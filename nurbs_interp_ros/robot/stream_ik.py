@@ -7,11 +7,13 @@ started, one harder retry; :func:`check_plan`: position limits, velocity by back
 acceleration by second differences with rest before the first and after the last setpoint,
 manipulability), and a chunk is handed on only when every setpoint up to ``horizon`` beyond its
 last one has been solved and checked, and at least ``horizon_distance`` of arc length beyond it
-(:func:`stop_horizon` gives both for a path stop plus a margin). So while a consumer streams what it was given, the check is
-always at least ``horizon`` setpoints ahead of it: a problem found ahead raises
-:class:`PlanRejected` (index, time, joint, reason of the first offending setpoint) with at least
-``horizon`` setpoints of room for a stop before it, and a problem within the first chunk plus the
-horizon is raised before the first chunk is handed on, i.e. before any motion.
+(:func:`stop_horizon` gives both for a path stop plus a margin) - or, with ``own_stop`` (a job's
+plan, robot.stream_job), once the check covers the path stop from the chunk's own last setpoint
+plus a margin. So while a consumer streams what it was given, the check is always at least that
+far ahead of it: a problem found ahead raises :class:`PlanRejected` (index, time, joint, reason
+of the first offending setpoint) with room for a path stop before it, and a problem within the
+first chunk plus that stop and margin is raised before the first chunk is handed on, i.e.
+before any motion.
 """
 from __future__ import annotations
 
@@ -126,7 +128,7 @@ class JointStream:
                  q_start: np.ndarray | None = None, horizon_distance: float = 0.0,
                  start_index: int = 0, before: tuple | None = None, figures_from: "JointStream | None" = None,
                  trusted_s: float = -np.inf, stop_limits: tuple | None = None,
-                 first_stop: tuple | None = None):
+                 own_stop: tuple | None = None):
         if int(horizon) < 1:
             raise ValueError(f"horizon: must be >= 1 setpoint, got {horizon!r}")
         self.source, self.ik, self.rotation, self.robot = chunks, ik, np.asarray(rotation, float), robot
@@ -152,15 +154,19 @@ class JointStream:
         self.trusted_s, self.trusted_releases = float(trusted_s), 0
         self.released = 0             # chunks handed on
         self.stop_limits = stop_limits
-        # A job's first chunk starts from rest and ends slow: ``first_stop`` (A, J of the path,
-        # margin setpoints) hands it on once the check reaches the path stop from its own last
-        # setpoint (Ruckig: distance and duration) plus the margin beyond it, instead of the
-        # horizon's bound for a stop from the feedrate, which every later chunk waits for. The
-        # check is then as far ahead of the stream as a stop from where the stream is needs, plus
-        # the margin, from the first setpoint on; it saves the IK of most of the horizon before
-        # the first setpoint (the time to the first setpoint, issue 12).
-        self.first_stop = first_stop
+        # ``own_stop`` (A, J of the path, margin setpoints), for a job's plan: a chunk is handed
+        # on once the check reaches the path stop from the chunk's own last setpoint (Ruckig:
+        # distance and duration) plus the margin beyond it, instead of the horizon's bound for a
+        # stop from the feedrate. At the feedrate both are about the same; from rest and at low
+        # speed far less IK is needed ahead: the first chunk (from rest) goes out after 500 IK
+        # solves instead of 700 (the time to the first setpoint, issue 12), and the second does
+        # not need 300 more while the first streams. A stop from an earlier setpoint never
+        # reaches further: the time-optimal stop to rest is also the shortest, and following
+        # the plan to the chunk's end and stopping there is a stop within the same A and J.
+        self.own_stop = own_stop
         self.first_ahead = self.first_ahead_distance = None    # checked beyond the first chunk
+        # the least margin left over the stop's needs at a hand-on (setpoints, length)
+        self.min_slack, self.min_slack_distance = np.iinfo(np.int64).max, np.inf
         # called every INTERRUPT_EVERY setpoints of IK (ros.stream_worker: a message from the
         # node that re-times the job ends this stream's work at once by raising)
         self.interrupt = None
@@ -281,12 +287,15 @@ class JointStream:
                 s_end = float(head.samples.s[-1])
                 s_checked = self._s_at(pending, pending.checked - 1) if ahead >= 0 else -np.inf
                 stop = self._stop_distance(head)
-                if self.stop_limits is None and self.released == 0 and self.first_stop is not None:
-                    a_max, j_max, margin = self.first_stop   # a job's first chunk: its own stop
+                if self.stop_limits is None and self.own_stop is not None:
+                    a_max, j_max, margin = self.own_stop    # a job's plan: its chunk's own stop
                     sm = head.samples
                     d, n = path_stop_extent(float(sm.v[-1]), float(sm.a[-1]), a_max, j_max, self.period)
                     full = ahead >= n + int(margin) and s_checked - s_end >= d
-                elif self.stop_limits is None:        # a job's plan: the horizon's bound
+                    if full:
+                        self.min_slack = min(self.min_slack, ahead - n - int(margin))
+                        self.min_slack_distance = min(self.min_slack_distance, s_checked - s_end - d)
+                elif self.stop_limits is None:        # the horizon's bound
                     full = ahead >= self.horizon and s_checked - s_end >= stop
                 else:                                 # a re-timed plan: the stop's own distance
                     full = ahead >= 0 and s_checked - s_end >= stop

@@ -27,18 +27,14 @@ from ..core.path_state import MIN_FEED_SCALE
 from .config import RobotConfig
 from .ik import PenIk
 from .job import check_period
+from ..core.lookahead_window import STREAM_CHUNK, STREAM_FIRST_CHUNK
 from .model import RobotModel, pen_down_rotation
 from .stream_ik import JointChunk, JointStream, StopHorizon, stop_horizon
 
 __all__ = ["StreamJob", "start_stream_job", "wants_windowed", "polygon_seconds"]
 
-# Setpoints of the first chunk: the start-up check solves and checks it plus a path stop's
-# horizon (~0.5 s) beyond it before any motion, so a short first chunk starts the job sooner
-# (1000 -> 600 IK solves before the first setpoint with 500-setpoint chunks).
-FIRST_CHUNK = 100
-# Setpoints per chunk after the first: the planning process reads the node's messages (a feed
-# override, a hold) between chunks, so a chunk's IK time (~60 us per setpoint) bounds the reaction.
-CHUNK = 100
+# Setpoints of the first chunk and of every later one (core.lookahead: the node's chunking).
+FIRST_CHUNK, CHUNK = STREAM_FIRST_CHUNK, STREAM_CHUNK
 # Setpoints of the first chunk after a re-timing (feed override, hold, resume): handed on once its
 # own setpoints are checked and a path stop from its last one lies on checked path (stream_ik).
 RETIME_FIRST_CHUNK = 20
@@ -243,8 +239,9 @@ def start_stream_job(doc, planner_cfg, robot_cfg: RobotConfig, *, period: float 
                      robot: RobotModel | None = None, ik: PenIk | None = None,
                      lookahead: LookaheadConfig | None = None, margin_s: float = 0.25,
                      feed_scale: float = 1.0) -> StreamJob:
-    """Period check -> windowed plan -> IK + checks up to the first chunk and a path stop's
-    horizon beyond it (raises one of robot.job.REJECTIONS before any motion)."""
+    """Period check -> windowed plan -> IK + checks up to the first chunk and, beyond it, the path
+    stop from its last setpoint plus ``margin_s`` (raises one of robot.job.REJECTIONS before any
+    motion); every later chunk alike (JointStream ``own_stop``)."""
     period = robot_cfg.sim.timestep if period is None else float(period)
     check_period(doc, period)
     robot = robot or RobotModel(robot_cfg.model)
@@ -260,7 +257,7 @@ def start_stream_job(doc, planner_cfg, robot_cfg: RobotConfig, *, period: float 
     lim = doc.limits
     stream = JointStream(planner, ik, rotation, robot, robot_cfg.limits, period, scale, robot_cfg.placement,
                          horizon.setpoints, horizon_distance=horizon.distance,
-                         first_stop=(lim.max_tangential_acceleration, lim.max_jerk,
+                         own_stop=(lim.max_tangential_acceleration, lim.max_jerk,
                                      int(np.ceil(margin_s / period - 1e-9))))
     rest = iter(stream)
     first = next(rest)
