@@ -37,7 +37,16 @@ import numpy as np
 from .scanning import ScanResult, scan_junction_speeds
 from .scurve import ProfileLimits, min_transition_distance
 
-__all__ = ["BlockClock", "JunctionWindow", "braking_distance", "longest_transition"]
+__all__ = ["STREAM_CHUNK", "STREAM_FIRST_CHUNK", "BlockClock", "JunctionWindow", "braking_distance",
+           "longest_transition"]
+
+# The node's chunking of a windowed job's samples (robot.stream_job). The first chunk: the start-up
+# check solves and checks it plus a path stop beyond it before any motion, so a short one starts
+# the job sooner (1000 -> 600 IK solves before the first setpoint against 500-sample chunks).
+# Every later one: the planning process reads the node's messages (a feed override, a hold)
+# between chunks, so a chunk's IK time bounds the reaction.
+STREAM_FIRST_CHUNK = 100
+STREAM_CHUNK = 100
 
 # Junctions closer than this in u are one (a corner on a curvature maximum).
 SAME_U = 1e-12

@@ -3,9 +3,11 @@
 For chained butterflies of ~5 s, ~3 min and ~30 min of motion at the butterfly's limits (the
 butterfly's curvature-grid density per copy, ``core.long_curves``), each pipeline runs in a child
 process of its own, core planning alone and with the IK and the plan check of the setpoints
-(whole-job: ``solve_path`` + ``check_plan`` of every setpoint, as the node does today; windowed:
-``robot.stream_ik.JointStream`` with the path-stop horizon, the first chunk handed on once the
-check is that far ahead), so its peak resident memory (VmHWM) is its own: the time from the curve
+(whole-job: ``solve_path`` + ``check_plan`` of every setpoint, as the node did before windowed
+jobs; windowed: ``robot.stream_job.start_stream_job`` as the node's planning process runs it -
+chunks of 100, each handed on once the check covers its path stop plus the margin - and core
+alone with the same chunking), the robot model built and a first plan done before the document
+arrives (as the node has them), so its peak resident memory (VmHWM) is its own: the time from the curve
 document's arrival (its JSON text; parsing included) to the first sample, the whole planning
 time (wall and CPU: the machine may be shared), and the peak RSS, absolute and above the child's
 state before the document arrived (``curve_mb``: what of it is the input curve itself, which
@@ -52,48 +54,67 @@ def _robot():
     return cfg, robot, PenIk(robot, cfg.ik), pen_down_rotation(cfg.placement)
 
 
-def _whole(doc, cfg, with_ik: bool):
+def _whole(doc, cfg, model):
     from ..core.plan import plan_curve
     plan = plan_curve(doc, cfg)
-    if with_ik:                                    # today's node: IK and the check of every setpoint
+    if model is not None:                          # IK and the check of every setpoint
         from .curve import to_base
         from .ik import check_plan
-        rcfg, robot, ik, rot = _robot()
+        rcfg, robot, ik, rot = model
         targets = to_base(plan.samples.points, doc.length_scale_to_m, rcfg.placement)
         check_plan(ik.solve_path(targets, rot, plan.samples.t), robot, rcfg.limits, doc.limits.period)
     return plan
+
+
+def _warm_up(cfg, model) -> None:
+    """What the node's planning process does before its first job (ros.stream_server._warm_plan):
+    the packaged butterfly planned to its first chunk (with the IK and checks when ``model``), so
+    neither pipeline's figures include the first plan's one-time costs."""
+    from ..config import read_document
+    from ..core.lookahead_window import STREAM_CHUNK as CHUNK, STREAM_FIRST_CHUNK as FIRST_CHUNK
+    from ..core.lookahead import LookaheadConfig, plan_lookahead
+    doc = read_document(json.loads(BUTTERFLY.read_text()))
+    next(iter(plan_lookahead(doc, cfg, LookaheadConfig(chunk_samples=CHUNK, first_chunk_samples=FIRST_CHUNK,
+                                                        keep_records=False))))
+    if model is not None:
+        from .stream_job import start_stream_job
+        rcfg, robot, ik, _ = model
+        start_stream_job(doc, cfg, rcfg, period=doc.limits.period, robot=robot, ik=ik)
 
 
 def _child(copies: int, pipeline: str) -> dict:
     """Plan one job in this process; returns the figures (printed as JSON by main)."""
     from ..config import read_document
     from ..core.long_curves import butterfly_chain, curvature_samples_for
+    from ..core.lookahead_window import STREAM_CHUNK as CHUNK, STREAM_FIRST_CHUNK as FIRST_CHUNK
     from ..core.lookahead import LookaheadConfig, plan_lookahead
     from ..core.plan import PlannerConfig
     text = json.dumps(butterfly_chain(json.loads(BUTTERFLY.read_text()), copies))
     cfg = PlannerConfig(curvature_samples=curvature_samples_for(copies))
     with_ik = pipeline.endswith("+ik")
-    if with_ik:
-        _robot()                                   # the node has its robot model before a job arrives
+    model = _robot() if with_ik else None          # the node has its robot model before a job arrives
+    _warm_up(cfg, model)
     base = _vm_hwm_mb()
     t0, c0 = time.perf_counter(), time.process_time()
     doc = read_document(text)
     if pipeline.startswith("whole"):
-        plan = _whole(doc, cfg, with_ik)
+        plan = _whole(doc, cfg, model)
         first = time.perf_counter() - t0          # the first sample exists once the plan does
         first_cpu = time.process_time() - c0
         n, duration, figures = int(plan.samples.t.size), plan.duration, plan.figures
         lookahead = input_mb = float("nan")
     else:
-        planner = plan_lookahead(doc, cfg, LookaheadConfig(keep_records=False))
-        source = planner
-        if with_ik:
-            from .stream_ik import JointStream, stop_horizon
-            rcfg, robot, ik, rot = _robot()
-            h = stop_horizon(doc.limits)
-            source = JointStream(planner, ik, rot, robot, rcfg.limits, doc.limits.period, doc.length_scale_to_m,
-                                 rcfg.placement, h.setpoints, horizon_distance=h.distance)
         first, first_cpu, n = None, None, 0
+        if with_ik:                                # as the node's planning process runs a job
+            from .stream_job import start_stream_job
+            rcfg, robot, ik, _ = model
+            job = start_stream_job(doc, cfg, rcfg, period=doc.limits.period, robot=robot, ik=ik)
+            first, first_cpu = time.perf_counter() - t0, time.process_time() - c0
+            planner, source = job.planner, job.chunks()
+        else:
+            planner = plan_lookahead(doc, cfg, LookaheadConfig(chunk_samples=CHUNK, first_chunk_samples=FIRST_CHUNK,
+                                                               keep_records=False))
+            source = planner
         for chunk in source:                       # streamed and dropped, as a node would
             if first is None:
                 first, first_cpu = time.perf_counter() - t0, time.process_time() - c0

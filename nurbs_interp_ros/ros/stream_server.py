@@ -48,20 +48,25 @@ class _Models:
         return self._built[key]
 
 
-def _warm_plan(models, robot_cfg, planner_cfg) -> str | None:
+def _warm_plan(models, robot_cfg, planner_cfg) -> dict | None:
     """Plan the packaged butterfly up to its first chunk and drop it, so that the process's first
     job does not pay the first plan's one-time costs (measured, the planning process's first chunk
-    of the butterfly: 0.34-0.39 CPU s cold against 0.20-0.26 warm). The IK keeps no state between
+    of the butterfly alone: 0.40 s cold against 0.22 s warm). The IK keeps no state between
     solves, and the job's caches are its own: the next job plans as without it. Returns None, or
-    the traceback when it failed (the server serves all the same; its first job is then slower)."""
+    what went wrong: {"rejected": the reason} (the butterfly does not suit this robot's
+    configuration: not a bug) or {"error": the traceback}. The server serves all the same; its
+    first job is then slower."""
     from nurbs_interp_ros.config import load_document
+    from nurbs_interp_ros.robot.job import REJECTIONS
     from nurbs_interp_ros.robot.stream_job import start_stream_job
     from nurbs_interp_ros.ros.tools import BUTTERFLY
     try:
         robot, ik = models.get(robot_cfg)
         start_stream_job(load_document(BUTTERFLY), planner_cfg, robot_cfg, robot=robot, ik=ik)
+    except REJECTIONS as exc:
+        return {"rejected": f"{type(exc).__name__}: {exc}"}
     except Exception:  # noqa: BLE001 - reported with "ready" and logged by the node
-        return traceback.format_exc()
+        return {"error": traceback.format_exc()}
     return None
 
 

@@ -63,7 +63,7 @@ class PlanningServer:
         msg = self.recv()
         if msg[0] != "ready":
             raise RuntimeError(f"windowed planner process: unexpected {msg[0]!r} at start")
-        self.warm_up_problem = msg[1]      # the warm-up plan's traceback, or None
+        self.warm_up_problem = msg[1]      # what went wrong with the warm-up plan, or None
 
     def alive(self) -> bool:
         return self.proc.is_alive() and not self.conn.closed
@@ -101,8 +101,9 @@ def warm_up(robot_cfg=None, planner_cfg=None, log=None) -> PlanningServer | None
     """Start a planning server now (imports done, ``robot_cfg``'s model built and, with
     ``planner_cfg``, a built-in job planned to its first chunk: stream_server._warm_plan), so the
     first job does not wait; None if it could not be started (a job then tries again, and fails
-    with the reason). The server's ``warm_up_problem`` says why a warm-up plan failed; ``log``
-    (a node's logger) gets that as an error and a failed start as a warning."""
+    with the reason). The server's ``warm_up_problem`` says why a warm-up plan failed
+    ({"error": traceback} or {"rejected": reason}); ``log`` (a node's logger) gets an error as an
+    error, a rejection and a failed start as warnings."""
     try:
         server = PlanningServer(robot_cfg, warm_planner_cfg=planner_cfg)
     except (OSError, RuntimeError) as exc:
@@ -112,9 +113,13 @@ def warm_up(robot_cfg=None, planner_cfg=None, log=None) -> PlanningServer | None
         return None
     with _LOCK:
         _SERVERS.append(server)
-    if log is not None and server.warm_up_problem:
+    problem = server.warm_up_problem or {}
+    if log is not None and "error" in problem:
         log.error("windowed planner: the warm-up plan failed (a bug; the first job will be "
-                  f"slower):\n{server.warm_up_problem}")
+                  f"slower):\n{problem['error']}")
+    elif log is not None and "rejected" in problem:
+        log.warning("windowed planner: the built-in warm-up curve does not suit this robot "
+                    f"configuration ({problem['rejected']}); the first job will be slower")
     return server
 
 

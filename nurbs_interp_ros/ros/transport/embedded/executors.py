@@ -67,10 +67,6 @@ class Executor:
                     ran = True
         return ran
 
-    def _run_ready(self) -> bool:
-        ran = self._run_timers()
-        return self._dispatch(None) or ran
-
     def _next_timer_ns(self) -> int | None:
         waits = [t.time_until_next_call() for n in self._nodes for t in n.timers]
         waits = [w for w in waits if w is not None]
@@ -106,8 +102,7 @@ class Executor:
         while True:
             if not ctx.ok():
                 raise ExternalShutdownException()
-            if self._run_timers():
-                return
+            fired = self._run_timers()
             now = _time.monotonic_ns()
             wait = self._SLICE_NS
             nxt = self._next_timer_ns()
@@ -115,6 +110,8 @@ class Executor:
                 wait = min(wait, max(nxt, 0))
             if end is not None:
                 wait = min(wait, max(end - now, 0))
+            if fired:                 # a timer ran: what is ready too, without waiting (a timer
+                wait = 0              # always due must not starve the readers)
             waitset = ctx.waitset
             if waitset is None:
                 if self._dispatch(None):
@@ -127,7 +124,7 @@ class Executor:
             guard = ctx.guard
             if guard is not None and (triggered is None or id(guard) in triggered):
                 guard.set(False)
-            if (triggered is None or triggered) and self._dispatch(triggered):
+            if ((triggered is None or triggered) and self._dispatch(triggered)) or fired:
                 return
             if end is not None and _time.monotonic_ns() >= end:
                 return
