@@ -162,10 +162,20 @@ def test_shutdown_from_other_thread_raises_external_shutdown(ros, monkeypatch):
         except r.ExternalShutdownException as exc:
             result.append(exc)
 
+    # The shutdown must come while the executor waits (one that comes between two spin_once
+    # calls ends spin() without the exception, as in rclpy): seen by the executor's long wait.
+    waiting, wait = threading.Event(), r.executors.Executor._wait
+
+    def watched(waitset, timeout_ns):
+        if timeout_ns >= 3600 * 10**9:              # the wait nothing but the shutdown ends
+            waiting.set()
+        return wait(waitset, timeout_ns)
+    monkeypatch.setattr(r.executors.Executor, "_wait", staticmethod(watched))
     th = threading.Thread(target=spin, daemon=True)
     th.start()
     assert spinning.wait(30)
     node.destroy_timer(node.timers[0])              # nothing left to wake the executor...
+    assert waiting.wait(30)
     r.shutdown()                                    # ...but the shutdown
     th.join(30)
     assert not th.is_alive(), "spin did not notice the shutdown"
