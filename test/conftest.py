@@ -52,6 +52,19 @@ def pytest_collection_modifyitems(config, items):
             items[:] = keep
 
 
+class RecordingLog:
+    """A node logger's warning/error, kept as (level, text) in ``lines``."""
+
+    def __init__(self):
+        self.lines = []
+
+    def warning(self, text):
+        self.lines.append(("warning", text))
+
+    def error(self, text):
+        self.lines.append(("error", text))
+
+
 def butterfly_chain(copies, **kw):
     """Chained butterflies (core.long_curves) from the package's butterfly document (a dict)."""
     from nurbs_interp_ros.core.long_curves import butterfly_chain as chain

@@ -13,22 +13,13 @@ from nurbs_interp_ros.robot.ik import PlanRejected
 from nurbs_interp_ros.robot.job import REJECTIONS
 from nurbs_interp_ros.ros.feedback import json_callback
 
-
-class _Log:
-    def __init__(self):
-        self.lines = []
-
-    def warning(self, text):
-        self.lines.append(("warning", text))
-
-    def error(self, text):
-        self.lines.append(("error", text))
+from conftest import RecordingLog
 
 
 def _node_stub():
     """What PlannerNode.job_error uses of the node: its rejection types, status and log."""
     statuses = []
-    return SimpleNamespace(rejections=REJECTIONS, log=_Log(), statuses=statuses,
+    return SimpleNamespace(rejections=REJECTIONS, log=RecordingLog(), statuses=statuses,
                            status=lambda job, state, **kw: statuses.append((job, state, kw)))
 
 
@@ -73,7 +64,7 @@ def test_any_other_exception_is_a_failure_with_its_traceback_in_the_log():
 
 @pytest.mark.parametrize("data", ["{not json", "[" * 100_000, "[1, 2]", '"done"', "null"])
 def test_json_callback_logs_and_ignores_what_is_not_a_json_object(data):
-    got, log = [], _Log()
+    got, log = [], RecordingLog()
     cb = json_callback(got.append, log)
     cb(SimpleNamespace(data=data))
     assert got == [] and len(log.lines) == 1 and log.lines[0][0] == "warning"

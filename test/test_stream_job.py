@@ -16,7 +16,7 @@ from nurbs_interp_ros.robot.synthetic import line_document
 from nurbs_interp_ros.ros.setpoints import PathStop
 from nurbs_interp_ros.ros.stream_feed import ChunkFeed
 
-from conftest import butterfly_chain
+from conftest import RecordingLog, butterfly_chain
 
 CFG = load_robot_config()
 
@@ -173,19 +173,12 @@ def test_a_failed_warm_up_plan_is_reported_and_the_server_still_serves(chain):
     doc, cfg = chain
     sw.shut_down_servers()
     try:
-        logged = []
-
-        class Log:
-            def error(self, text):
-                logged.append(("error", text))
-
-            def warning(self, text):
-                logged.append(("warning", text))
-        server = sw.warm_up(CFG, "not a planner config", Log())
+        log = RecordingLog()
+        server = sw.warm_up(CFG, "not a planner config", log)
         assert server is not None and set(server.warm_up_problem) == {"error"}, server.warm_up_problem
         text = server.warm_up_problem["error"]
         assert "Traceback" in text and "AttributeError" in text
-        assert logged == [("error", "windowed planner: the warm-up plan failed (a bug; the first job "
+        assert log.lines == [("error", "windowed planner: the warm-up plan failed (a bug; the first job "
                                     f"will be slower):\n{text}")]
         job = sw.RemoteStreamJob(doc, cfg, CFG, 1e-3)
         try:
@@ -201,19 +194,12 @@ def test_a_warm_up_plan_the_robot_cannot_reach_is_a_warning_not_a_bug(chain):
     doc, cfg = chain
     slow = CFG.replace(limits={"velocity_scale": 0.01})      # the butterfly refused by the start-up check
     sw.shut_down_servers()
-    logged = []
-
-    class Log:
-        def error(self, text):
-            logged.append(("error", text))
-
-        def warning(self, text):
-            logged.append(("warning", text))
+    log = RecordingLog()
     try:
-        server = sw.warm_up(slow, cfg, Log())
+        server = sw.warm_up(slow, cfg, log)
         assert server is not None and set(server.warm_up_problem) == {"rejected"}, server.warm_up_problem
         assert "PlanRejected" in server.warm_up_problem["rejected"]
-        assert [kind for kind, _ in logged] == ["warning"] and "does not suit" in logged[0][1]
+        assert [kind for kind, _ in log.lines] == ["warning"] and "does not suit" in log.lines[0][1]
     finally:
         sw.shut_down_servers()
 
