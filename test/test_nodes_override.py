@@ -204,6 +204,13 @@ def test_hold_then_resume(system):
     rest = np.flatnonzero((v == 0.0) & (u > 0.0) & (u < 1.0))
     assert rest.size >= 400 and np.ptp(s[rest]) == 0.0        # held 0.5 s on the path, at rest
     assert held["s"] == pytest.approx(s[rest[0]], abs=1e-12) and 0.0 < held["u"] < 1.0
+    # the hold was made in the node (ros.stream_hold): its stop began at the setpoint it named
+    holding = [x for x in statuses if x["state"] == "holding"][0]
+    holds = [r for r in end["retimings"] if r["kind"] == "hold"]
+    assert holding["by"] == "node" and len(holds) == 1 and holds[0]["by"] == "node", end["retimings"]
+    assert holds[0]["spliced_at"] == holding["index"] - 1 and holds[0]["reaction_ms"] > 0
+    print("\nhold (in the node) / resume reactions [ms]:",
+          end["retimings"], "holding:", holding)
 
 
 def test_hold_then_cancel(system):

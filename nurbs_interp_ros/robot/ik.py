@@ -151,13 +151,13 @@ def joint_derivatives(q: np.ndarray, period: float, rest_end: bool = True
     return v, a
 
 
-def check_plan(plan: JointPlan, robot: RobotModel, limits: LimitsConfig, period: float,
-               rest_end: bool = True) -> dict:
-    """Raise PlanRejected at the earliest violation; else return the plan's extreme values.
-    ``rest_end=False`` for a prefix of a plan (no stop assumed after its last setpoint)."""
-    q = plan.q
+def first_violation(q: np.ndarray, v: np.ndarray, a: np.ndarray, man: np.ndarray, robot: RobotModel,
+                    limits: LimitsConfig) -> tuple | None:
+    """The earliest violation among joint rows q (N, 6) with their velocities v, accelerations a
+    (N, 6) and manipulability man (N,): (row, joint index or None, reason, value, limit, kinds of
+    violation found), or None. Position limits, joint velocity (URDF x velocity_scale), joint
+    acceleration (configured), the manipulability floor; ties go to that order."""
     lo, hi = effective_position_limits(robot, limits)
-    v, a = joint_derivatives(q, period, rest_end)
     vmax = robot.velocity_limit * limits.velocity_scale
     amax = np.asarray(limits.acceleration, float)
     cands = []
@@ -165,20 +165,50 @@ def check_plan(plan: JointPlan, robot: RobotModel, limits: LimitsConfig, period:
     def first(mask: np.ndarray, reason: str, values: np.ndarray, lim: np.ndarray):
         if mask.any():
             k, j = np.argwhere(mask)[0]
-            cands.append((k, j, reason, values[k, j], lim[j]))
+            cands.append((int(k), int(j), reason, values[k, j], lim[j]))
     first(q < lo, "joint position below lower limit", q, lo)
     first(q > hi, "joint position above upper limit", q, hi)
     first(np.abs(v) > vmax, "joint velocity beyond URDF limit (branch flip?)", np.abs(v), vmax)
     first(np.abs(a) > amax, "joint acceleration beyond configured limit", np.abs(a), amax)
-    low = plan.manipulability < limits.manipulability_floor
+    low = man < limits.manipulability_floor
     if low.any():
         k = int(np.argmax(low))
-        cands.append((k, None, "near-singular pose: manipulability below floor",
-                      plan.manipulability[k], limits.manipulability_floor))
-    if cands:
-        k, j, reason, val, lim = min(cands, key=lambda c: c[0])
+        cands.append((k, None, "near-singular pose: manipulability below floor", man[k],
+                      limits.manipulability_floor))
+    if not cands:
+        return None
+    return (*min(cands, key=lambda c: c[0]), len(cands))
+
+
+def check_continuation(q: np.ndarray, before: tuple, q_next: np.ndarray | None, man: np.ndarray,
+                       robot: RobotModel, limits: LimitsConfig, period: float, index0: int) -> None:
+    """Check joint rows q (N, 6) that follow the two setpoints ``before`` (q at -2 and -1, checked
+    already), as the plan check does: velocity by backward differences, acceleration by second
+    differences, the last one's with ``q_next`` after it (None: at rest after it). Raises
+    PlanRejected naming setpoint ``index0`` + row (its time: that index x period)."""
+    qp = np.vstack([before[0], before[1], q, q[-1:] if q_next is None else np.asarray(q_next)[None, :]])
+    v = (qp[2:-1] - qp[1:-2]) / period
+    a = (qp[3:] - 2.0 * qp[2:-1] + qp[1:-2]) / period ** 2
+    hit = first_violation(q, v, a, man, robot, limits)
+    if hit is not None:
+        k, j, reason, val, lim, kinds = hit
+        raise PlanRejected(index0 + k, (index0 + k) * period, None if j is None else robot.joint_names[j],
+                           reason, val, lim, f"{kinds} kind(s) of violation")
+
+
+def check_plan(plan: JointPlan, robot: RobotModel, limits: LimitsConfig, period: float,
+               rest_end: bool = True) -> dict:
+    """Raise PlanRejected at the earliest violation; else return the plan's extreme values.
+    ``rest_end=False`` for a prefix of a plan (no stop assumed after its last setpoint)."""
+    q = plan.q
+    v, a = joint_derivatives(q, period, rest_end)
+    vmax = robot.velocity_limit * limits.velocity_scale
+    amax = np.asarray(limits.acceleration, float)
+    hit = first_violation(q, v, a, plan.manipulability, robot, limits)
+    if hit is not None:
+        k, j, reason, val, lim, kinds = hit
         raise PlanRejected(k, plan.t[k], None if j is None else robot.joint_names[j], reason,
-                           val, lim, f"{len(cands)} kind(s) of violation in the plan")
+                           val, lim, f"{kinds} kind(s) of violation in the plan")
     return {
         "max_abs_velocity": np.abs(v).max(axis=0).tolist(),
         "max_abs_acceleration": np.abs(a).max(axis=0).tolist(),

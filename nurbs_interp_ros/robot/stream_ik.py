@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from .config import LimitsConfig, PlacementConfig
 from .curve import to_base
-from .ik import PenIk, PlanRejected, effective_position_limits
+from .ik import PenIk, PlanRejected, first_violation
 from .model import RobotModel
 
 __all__ = ["JointChunk", "JointStream", "StopHorizon", "stop_horizon"]
@@ -136,7 +136,6 @@ class JointStream:
         self.horizon, self.horizon_distance = int(horizon), float(horizon_distance)
         self.q_prev = np.array(robot.home if q_start is None else q_start, float)
         self.q_prev2 = self.q_prev.copy()     # the one before (the IK's warm start extrapolates)
-        self.lo, self.hi = effective_position_limits(robot, limits)
         self.vmax = robot.velocity_limit * limits.velocity_scale
         self.amax = np.asarray(limits.acceleration, float)
         self._q_before = None         # the last checked setpoint (for the next differences)
@@ -238,26 +237,11 @@ class JointStream:
                 (q[0] - 2.0 * self._q_before + self._q_before2) / self.period ** 2)
         man = pending.arrays("manipulability")[c - k_first:c - k_first + n]
         t = pending.arrays("t")[c - k_first:c - k_first + n]
-        cands = []
-
-        def first(mask, reason, values, lim):
-            if mask.any():
-                k, j = np.argwhere(mask)[0]
-                cands.append((k, j, reason, values[k, j], lim[j]))
-        qn = q[:n]
-        first(qn < self.lo, "joint position below lower limit", qn, self.lo)
-        first(qn > self.hi, "joint position above upper limit", qn, self.hi)
-        first(np.abs(v) > self.vmax, "joint velocity beyond URDF limit (branch flip?)", np.abs(v), self.vmax)
-        first(np.abs(a) > self.amax, "joint acceleration beyond configured limit", np.abs(a), self.amax)
-        low = man < self.limits.manipulability_floor
-        if low.any():
-            k = int(np.argmax(low))
-            cands.append((k, None, "near-singular pose: manipulability below floor", man[k],
-                          self.limits.manipulability_floor))
-        if cands:
-            k, j, reason, val, lim = min(cands, key=lambda x: x[0])
+        hit = first_violation(q[:n], v, a, man, self.robot, self.limits)
+        if hit is not None:
+            k, j, reason, val, lim, kinds = hit
             raise PlanRejected(c + k, t[k], None if j is None else self.robot.joint_names[j], reason, val, lim,
-                               f"{len(cands)} kind(s) of violation ahead of the stream")
+                               f"{kinds} kind(s) of violation ahead of the stream")
         self._max_v = np.maximum(self._max_v, np.abs(v).max(axis=0))
         self._max_a = np.maximum(self._max_a, np.abs(a).max(axis=0))
         self._min_man = min(self._min_man, float(man.min()))

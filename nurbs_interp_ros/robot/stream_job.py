@@ -171,6 +171,15 @@ class StreamJob:
             self._rest = None
             self.retimings -= 1
 
+    def pause(self, gen: int) -> None:
+        """The consumer stopped the job on its path itself (a feed hold made by the node, whose
+        rows carry generation ``gen``): plan no more of the current plan; wait, held, for the
+        re-timing from the consumer's rest state that resumes it (:meth:`retime` with ``state``),
+        or :meth:`close`."""
+        with self._cv:
+            self._rest, self.held, self.gen = None, True, int(gen)
+            self._cv.notify_all()
+
     def last_handed_on(self) -> int:
         """Index of the last setpoint handed on (a re-timing after it changes nothing sent)."""
         last = self._history[-1]

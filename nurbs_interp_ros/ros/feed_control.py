@@ -32,10 +32,12 @@ class FeedControl:
     ``status(job, state, **fields)`` publishes planner_status; ``running()`` gives (job id,
     ChunkFeed or None, the stream index about to be published) of the running job."""
 
-    def __init__(self, status, running, maximum: float, initial: float, reaction_setpoints: int, log):
+    def __init__(self, status, running, maximum: float, initial: float, reaction_setpoints: int, log,
+                 tools=None):
         if not (math.isfinite(maximum) and maximum >= 0.0):
             raise ValueError(f"override.max: must be a finite number >= 0, got {maximum!r}")
         self.status, self.running, self.maximum, self.log = status, running, float(maximum), log
+        self.tools, self._hold_ik = tools, None   # () -> (PenIk, RobotModel, RobotConfig): a hold in the node
         self.reaction = int(reaction_setpoints)
         if self.reaction < 1:
             raise ValueError(f"override.reaction_setpoints: must be >= 1, got {reaction_setpoints!r}")
@@ -90,9 +92,41 @@ class FeedControl:
             self.hold = hold                           # in the approach: joint space (in_approach)
             self.status(job, "holding" if hold else "resumed", override=self.override, approach=True)
             return
+        if hold and feed is not None and self.tools is not None and self._hold_in_node(job, feed, t_msg):
+            return
         if self._apply(job, feed, k, 0.0 if hold else self.override, "hold" if hold else "resume", t_msg):
             self.hold = hold
             self.status(job, "holding" if hold else "resumed", override=self.override)
+
+    def _hold_in_node(self, job, feed, t_msg: float) -> bool:
+        """The hold as the node makes it, at once (ros.stream_hold); False where it cannot (a stop
+        that would pass the curve's end: the planning process's hold ends the job there)."""
+        from .stream_hold import hold_in_node
+        ik, robot, cfg = self._hold_tools()
+
+        def started(start):                # (before the stop's first setpoint can go out)
+            with self._lock:
+                self.pending[start.gen] = {"kind": "hold", "requested": 0.0, "index": start.index - 1,
+                                           "t_msg": t_msg, "by": "node"}
+        start = hold_in_node(feed, ik, robot, cfg, self._hold_setup, started)
+        if start is None:
+            return False
+        self.hold = True
+        self.status(job, "holding", override=self.override, index=start.index, by="node",
+                    stop_setpoints=start.setpoints, lead=start.lead, setup_ms=round(start.setup_s * 1e3, 3),
+                    tries=start.tries)
+        return True
+
+    def _hold_tools(self):
+        """(PenIk of the holds' own - pinocchio data apart from the streamer's stops -, RobotModel,
+        RobotConfig), made once (at a job's start: the first hold does not wait for it)."""
+        if self._hold_ik is None:
+            from nurbs_interp_ros.robot.ik import PenIk
+
+            from .stream_hold import SetupEstimate
+            _, robot, cfg = self.tools()
+            self._hold_ik, self._hold_setup = PenIk(robot, cfg.ik), SetupEstimate()
+        return (self._hold_ik, *self.tools()[1:])
 
     def _apply(self, job, feed, k: int, scale: float, kind: str, t_msg: float) -> bool:
         if feed is None:
@@ -156,6 +190,8 @@ class FeedControl:
         if stream_job is None:
             return
         stream_job.listener = lambda kind, info: self.on_planning_event(job, kind, info)
+        if self.tools is not None:
+            self._hold_tools()
         if self.override != stream_job.feed_scale:
             self._apply(job, feed, feed.start - self.reaction, self.override, "override", time.perf_counter())
 

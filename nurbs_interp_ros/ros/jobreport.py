@@ -18,7 +18,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .realtime import PERIOD_NS, percentiles
-from .stream_feed import ahead_status
 from .watch import confirm_end
 
 
@@ -47,6 +46,15 @@ class StreamRecord:
     n_feed: int
     last: tuple | None
     cancelled: bool
+
+
+def ahead_status(problem: Exception, stopped: bool) -> dict:
+    """The 'failed' status fields of a problem found ahead of the stream: ``reason`` and
+    ``ahead`` (the curve setpoint index, time, joint, check reason, value and limit)."""
+    where = {k: getattr(problem, k) for k in ("index", "time", "joint", "reason", "value", "limit")
+             if hasattr(problem, k)}
+    note = "stopped along the path before it" if stopped else "no stop along the path fitted"
+    return {"reason": f"ahead of the stream: {type(problem).__name__}: {problem}; {note}", "ahead": where}
 
 
 def job_result(robot, doc, n_curve: int | None, feedback, placement, rec: StreamRecord,

@@ -112,7 +112,8 @@ class PlannerNode(ros.rclpy.node.Node):
         node.create_subscription(msg.std_msgs.msg.String, "nurbs_curve", self._on_curve, qos(depth=20))
         node.create_subscription(msg.std_msgs.msg.String, "cancel", self._on_cancel, qos(depth=20))
         self.feed_ctl = FeedControl(self.status, lambda: (self._job_id, self._feed, self._k_next), float(p["override.max"]),
-                                    float(p["override.initial"]), int(p["override.reaction_setpoints"]), self.log)
+                                    float(p["override.initial"]), int(p["override.reaction_setpoints"]), self.log,
+                                    tools=lambda: (self.ik, self.robot, self.robot_cfg))
         node.create_subscription(msg.std_msgs.msg.Float64, "feed_override", self.feed_ctl.on_override, qos(depth=20))
         node.create_subscription(msg.std_msgs.msg.Bool, "feed_hold", self.feed_ctl.on_hold, qos(depth=20))
         # raw (CDR bytes): decoded only when needed, to keep the GIL free for the streamer

@@ -133,6 +133,8 @@ class PathStop:
         self.n, self.k0, self.job, self.table, self.ik = n, k0, job, table, ik
         g = grid_samples(traj, 1, n)                       # sample i at i + 1 periods
         self.s, self.v, self.a = g.p[:, 0], g.v[:, 0], g.a[:, 0]
+        if n:                                   # the last sample is the profile's target: at rest
+            self.v[-1] = self.a[-1] = 0.0
         self.j = np.diff(np.concatenate([[a0], self.a])) / PERIOD   # piecewise-constant jerk
         self.s_end = float(self.s[-1]) if n else s0
         if self.fits() and n:
@@ -147,18 +149,23 @@ class PathStop:
     def __len__(self):
         return self.k0 + self.n
 
-    def get(self, k):
-        i, ik = k - self.k0, self.ik
+    def solve(self, i: int):
+        """Setpoint i of the stop (0 = the first): its IK result (warm started from the one
+        before; not converged: retried harder, the best kept - a stop must go on) and its feed
+        row (u, s [m], v, a, j SI)."""
+        ik = self.ik
         target = self._se3(self.job.rotation, self.targets[i])
         res = ik.solve(target, self.q_prev)
-        if not res.converged:              # a stop must go on: retry harder, keep the best
+        if not res.converged:
             res = ik.solve(target, res.q, ik.cfg.first_max_iterations)
-        q = res.q
-        qd = (q - self.q_prev) / PERIOD
-        self.q_prev = q
+        self.q_prev = res.q
         sc = self.job.scale
-        return q, qd, self.targets[i], np.array([self.u[i], self.s[i] * sc, self.v[i] * sc,
-                                                 self.a[i] * sc, self.j[i] * sc])
+        return res, np.array([self.u[i], self.s[i] * sc, self.v[i] * sc, self.a[i] * sc, self.j[i] * sc])
+
+    def get(self, k):
+        q_prev = self.q_prev
+        res, row = self.solve(k - self.k0)
+        return res.q, (res.q - q_prev) / PERIOD, self.targets[k - self.k0], row
 
 
 class JointStop:

@@ -4,9 +4,9 @@
 produce them (each checked a path stop's horizon ahead) and keeps at most ``max_ahead`` setpoints
 of them; ``get(k)`` hands setpoint k to the streamer as ``(q, qd, pen, feed row)`` like
 ros.setpoints.ArraySeq (qd by central differences, 0 at both ends; feed row u, s [m], v, a, j
-SI). A problem found ahead is kept in ``problem`` (a robot.job.REJECTIONS exception: the job
-fails with a stop along the path before it); anything else in ``error`` (a bug). ``local_table``
-gives u(s) over the checked path just ahead, for that stop.
+SI). A problem found ahead is kept in ``problem`` (robot.job.REJECTIONS: the job fails with a
+stop along the path before it), anything else in ``error`` (a bug); ``local_table``: u(s) ahead,
+for that stop. A feed hold made in the node (ros.stream_hold) puts its own rows in (peek ...).
 """
 from __future__ import annotations
 
@@ -16,16 +16,7 @@ import time
 
 import numpy as np
 
-__all__ = ["ChunkFeed", "LocalTable", "ahead_status"]
-
-
-def ahead_status(problem: Exception, stopped: bool) -> dict:
-    """The 'failed' status fields of a problem found ahead of the stream: ``reason`` and
-    ``ahead`` (the curve setpoint index, time, joint, check reason, value and limit)."""
-    where = {k: getattr(problem, k) for k in ("index", "time", "joint", "reason", "value", "limit")
-             if hasattr(problem, k)}
-    note = "stopped along the path before it" if stopped else "no stop along the path fitted"
-    return {"reason": f"ahead of the stream: {type(problem).__name__}: {problem}; {note}", "ahead": where}
+__all__ = ["ChunkFeed", "LocalTable"]
 
 
 class LocalTable:
@@ -52,9 +43,9 @@ class ChunkFeed:
     """See the module docstring; ``start``: the stream index of the curve's first setpoint."""
 
     # Re-timing latencies [s] (request -> first re-timed chunk here) per kind, no faster than the
-    # running plan or faster, as seen by the feeds of this process (its jobs one by one); until
+    # running plan, faster, or a resume, as seen by the feeds of this process (its jobs one by one); until
     # seen, about what they took on this 2-core machine with the nodes running (bench section 9).
-    latency_s = {"slower": 0.06, "faster": 0.06}
+    latency_s = {"slower": 0.06, "faster": 0.06, "resume": 0.02}
 
     def __init__(self, job, start: int, max_ahead: int = 2000, wait_s: float = 0.5):
         self.job, self.start, self.max_ahead, self.wait_s = job, int(start), int(max_ahead), wait_s
@@ -185,8 +176,7 @@ class ChunkFeed:
         """The last chunk of the plan so far: the curve's end (``done``; a re-timing may still
         re-open it), or the end of a hold's stop (``held``)."""
         if getattr(chunk, "held", False):
-            self.held, self.held_index, self.announced = True, self._ready - 1, False
-            self.held_row = self._rows[-1][1][-1], self._rows[-1][3][-1], self._rows[-1][4][-1]
+            self._set_held()
         else:
             self.done = True
             d, self._deferred = self._deferred, None
@@ -244,23 +234,19 @@ class ChunkFeed:
         rows: then it waits at the last one (the sim's jitter buffer covers such a pause). If k
         is beyond the rows there are, the re-timing waits until the rows reach that far ahead of
         the stream (once asked, the planning process plans no more of the running plan's rows).
-        Returns the curve setpoint index re-timed after (asked for), or None if there is none
-        (nothing sent)."""
+        Returns the curve setpoint index re-timed after (asked for), or None (nothing sent)."""
         i = k - self.start
         with self._cv:
             if self.trouble or self._closed:
                 return None                            # (a pending re-timing is superseded)
             self._deferred = None                      # (a deferred one is superseded too)
-            if self.held:
-                if i < self._ready or i <= self._read:
-                    return None
-            elif i <= self._read:
+            if i <= self._read:
                 return None
-            elif self.done:                            # the plan is complete: within its rows
+            elif self.done and not self.held:          # the plan is complete: within its rows
                 i = min(i, self._ready - 1)
                 if self._ready - i <= self.job.horizon.setpoints:
                     return None                        # the job ends within a stop's horizon
-            elif i > self._ready - 1:
+            elif i > self._ready - 1 and not self.held:    # (held: at rest beyond the rows)
                 # fewer rows ahead than the lead: once the planning process switches to the
                 # re-timing no more of these rows come, so asking now, at the last row, would
                 # leave the stream waiting there; ask once the rows reach that far ahead
@@ -271,6 +257,67 @@ class ChunkFeed:
             ask = self._ask(i, float(feed_scale), max(i - self._read, 1))
         self.job.retime(*ask)
         return i
+
+    # -- a feed hold made in the node (ros.stream_hold) ------------------------------------------
+    def peek(self, lead: int):
+        """For a stop after curve setpoint i - 1, ``lead`` ahead of the last one read: (i, generation,
+        (q, feed row) of i - 1, q of i - 2, the feed blocks [(k0, rows)], done); None if held, in
+        trouble, the rows end before i, or the complete plan within a stop's horizon of it."""
+        with self._cv:
+            i = self._read + 1 + max(int(lead), 1)
+            if (self.trouble or self._closed or self.held or i > self._ready
+                    or (self.done and self._ready - i <= self.job.horizon.setpoints)):
+                return None
+            q1, _, _, f1 = self._row(i - 1)
+            return (i, self._gen, (q1.copy(), f1.copy()), self._row(i - 2)[0].copy(),
+                    [(r[0], r[4]) for r in self._rows], self.done)
+
+    def take_over(self, i: int, gen_seen: int) -> int | None:
+        """From curve setpoint i on, the node's own rows (:meth:`append_rows`): the rows after i - 1,
+        the planning process's chunks from now on (a generation of the node's, returned) and a
+        re-timing asked for go. None if i was read or the plan changed since :meth:`peek`."""
+        with self._cv:
+            if self.trouble or self._closed or self.held or i <= self._read or self._gen != gen_seen:
+                return None
+            self._drop_after(i - 1)
+            self._ready = i
+            self._gen_asked += 1
+            self._gen = self._gen_asked
+            self.spliced[self._gen] = i
+            self._pending = self._deferred = self._tail = None
+            self.done = False
+            self._cv.notify_all()
+            return self._gen
+
+    def append_rows(self, rows, held: bool = False) -> None:
+        """The node's own rows (k0, q, qd, pen, feed) after the last (or None); ``held``: at rest there."""
+        with self._cv:
+            if rows is not None and len(rows[1]):
+                self._rows.append(rows)
+                self._ready += len(rows[1])
+            if held:
+                self._set_held()
+            self._cv.notify_all()
+
+    def fail(self, problem: Exception) -> None:
+        """A problem found in the node's own rows: the job stops along the path (``trouble``)."""
+        with self._cv:
+            self.problem = problem
+            self._cv.notify_all()
+
+    def _set_held(self) -> None:
+        """(under the lock) At rest at the last row: the job holds there."""
+        self.held, self.held_index, self.announced = True, self._ready - 1, False
+        self.held_row = self._rows[-1][1][-1], self._rows[-1][3][-1], self._rows[-1][4][-1]
+
+    def _drop_after(self, i: int) -> None:
+        """(under the lock) The rows after curve setpoint i go."""
+        while self._rows and self._rows[-1][0] > i:
+            self._rows.pop()
+        if self._rows:
+            k0, q, qd, pen, feed = self._rows[-1]
+            m = i - k0 + 1
+            self._rows[-1] = (k0, q[:m], qd[:m], pen[:m], feed[:m])
 
     def _ask(self, i: int, scale: float, lead: int, gen: int | None = None) -> tuple:
         """(under the lock) The re-timing after row i: the next generation (or ``gen``, reserved
@@ -312,15 +359,12 @@ class ChunkFeed:
                 self._pending = None
 
     def _kind(self, scale: float) -> str:
-        return "faster" if scale > self.scale_streamed else "slower"
+        return "resume" if self.held else "faster" if scale > self.scale_streamed else "slower"
 
     def lead(self, scale: float, minimum: int) -> int:
         """Setpoints ahead of the stream to re-time after, for a change to ``scale``: ``minimum``,
         or more where re-timings of that kind were seen to take longer (1.3 x, at 1 per ms)."""
-        seen = self.latency_s[self._kind(scale)]
-        if self.held:                                  # held: the held setpoint waits as long as needed
-            return int(minimum)
-        return max(int(minimum), int(1.3e3 * seen) + 1)
+        return max(int(minimum), int(1.3e3 * self.latency_s[self._kind(scale)]) + 1)
 
     @property
     def asked_gen(self) -> int:
@@ -340,21 +384,16 @@ class ChunkFeed:
         p = self._pending
         i = p["i"]
         if self._read <= i:
-            if self.held:                             # the held setpoint up to i, then the new plan
+            if self.held and i >= self._ready - 1:    # the held setpoint up to i, then the new plan
                 q, pen, feed = self.held_row
                 first = max(self._ready, self._read + 1)
                 n = i - first + 1
                 if n > 0:
                     self._rows.append((first, np.repeat(q[None, :], n, 0), np.zeros((n, q.size)),
                                        np.repeat(pen[None, :], n, 0), np.repeat(feed[None, :], n, 0)))
-                self.held, self.held_row, self.held_index = False, None, None
-            else:                                      # drop the rows after i
-                while self._rows and self._rows[-1][0] > i:
-                    self._rows.pop()
-                if self._rows:
-                    k0, q, qd, pen, feed = self._rows[-1]
-                    m = i - k0 + 1
-                    self._rows[-1] = (k0, q[:m], qd[:m], pen[:m], feed[:m])
+            else:                                      # (a resume during a hold's stop, too)
+                self._drop_after(i)
+            self.held, self.held_row, self.held_index = False, None, None
             self._ready = i + 1
             self.done = False
             self._q_before = self._rows[-1][1][-1].copy()

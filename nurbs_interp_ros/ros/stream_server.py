@@ -151,7 +151,8 @@ class _Inbox:
 
 def _serve_chunks(conn, n, job, credit: int, ik):
     """Send the job's chunks as the node takes them; re-time it when asked (feed override, hold,
-    resume: ("retime", n, index, feed_scale, gen, state, before, sent_monotonic)); while held, wait for the resume. A re-timing,
+    resume: ("retime", n, index, feed_scale, gen, state, before, sent_monotonic); a hold the
+    node makes itself: ("pause", n, gen)); while held, wait for the resume. A re-timing,
     stop or next job arriving during the IK of a chunk interrupts it at once (_Inbox); if it then
     does not re-time the job (a refused re-timing), the plan continues from the last setpoint
     handed on, at the same feed scale and generation."""
@@ -201,6 +202,9 @@ def _serve_chunks(conn, n, job, credit: int, ik):
                 return None
             if msg[0] == "credit":
                 inbox.credit += msg[2]
+            elif msg[0] == "pause":                  # the node holds the job itself: plan no more
+                job.pause(msg[2])
+                chunk, broken, asked, timing = None, False, None, None
             elif msg[0] == "retime":
                 _, _, i, scale, gen, state, before, t_sent = msg
                 t0 = time.perf_counter()

@@ -257,6 +257,10 @@ class RemoteStreamJob:
         self._server.send(("retime", self.number, int(i), float(feed_scale), int(gen), tuple(state),
                            tuple(before), time.monotonic()))
 
+    def pause(self, gen: int) -> None:
+        """Tell the planning process the node holds the job itself (robot.stream_job.StreamJob.pause)."""
+        self._server.send(("pause", self.number, int(gen)))
+
     def accepted_status(self) -> dict:
         return {"windowed": True, "horizon_setpoints": self.horizon.setpoints,
                 "horizon_length": self.horizon.distance * self.scale, "units": "m, s", "process": True,

@@ -1,0 +1,148 @@
+"""A feed hold made by the node itself (ros.stream_hold.hold_in_node), on the robot pipeline in
+this process (robot.stream_job + ros.stream_feed.ChunkFeed, no DDS) and through the planning
+process: the stop starts a few setpoints ahead of the reader, keeps the document's limits and the
+path, comes to rest and holds; the planning process plans no more of the old plan; a resume
+from the held state ends exactly at u = 1 with v = 0. Checked on the rows read, as
+test_stream_override does (its check_rows), and against Ruckig's time-optimal stop."""
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from nurbs_interp_ros.robot.ik import PenIk, PlanRejected
+from nurbs_interp_ros.ros.stream_hold import SetupEstimate, hold_in_node
+from test_stream_override import CFG, check_rows, job_feed, robot, wait_rows, wait_spliced  # noqa: F401
+
+pytestmark = pytest.mark.pinocchio
+
+
+def ruckig_stop(s0, v0, a0, lim, minimum_duration=None):
+    """Ruckig's jerk-limited stop to rest from (s0, v0, a0), time-optimal or lasting
+    ``minimum_duration``: (duration, distance)."""
+    from ruckig import ControlInterface, InputParameter, Ruckig, Trajectory
+    inp = InputParameter(1)
+    inp.control_interface = ControlInterface.Velocity
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [s0], [v0], [a0]
+    inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
+    inp.max_velocity, inp.max_acceleration = [lim.feedrate], [lim.max_tangential_acceleration]
+    inp.max_jerk = [lim.max_jerk]
+    if minimum_duration is not None:
+        inp.minimum_duration = minimum_duration
+    traj = Trajectory(1)
+    Ruckig(1).calculate(inp, traj)
+    return traj.duration, traj.at_time(traj.duration)[0][0] - s0
+
+
+def read(feed, rows, k, n):
+    for i in range(k, k + n):
+        rows.append(feed.get(i))
+    return k + n
+
+
+def test_a_hold_in_the_node_stops_at_once_on_the_path_and_resumes_to_the_exact_end(robot, butterfly_doc):
+    rows = []
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        k = read(feed, rows, 0, 1500)
+        wait_rows(feed, 1600)
+        gen_before = job.gen
+        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
+        assert h is not None and h.index == 1500 + SetupEstimate().lead() and h.setpoints > 50
+        assert job.held and job.gen == h.gen != gen_before      # the plan paused at the node's generation
+        assert job.next_chunk() is None                          # no more of the old plan is planned
+        k = read(feed, rows, k, h.setpoints + 400)
+        assert feed.held and feed.held_index == h.index + h.setpoints - 1
+        assert feed.retime(k + 20, 1.0) == k + 20
+        wait_spliced(feed)
+        while k < len(feed):
+            rows.append(feed.get(k))
+            k += 1
+    assert feed.trouble is None, feed.trouble
+    u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
+    f = np.array([r[3] for r in rows])
+    a = f[:, 3]
+    i0, n = h.index, h.setpoints
+    assert v[i0 + n - 1] == 0.0 and np.ptp(s[i0 + n - 1:i0 + n + 350]) == 0.0       # at rest, held
+    lim, sc = butterfly_doc.limits, butterfly_doc.length_scale_to_m
+    state = (s[i0 - 1] / sc, v[i0 - 1] / sc, a[i0 - 1] / sc, lim)
+    duration, _ = ruckig_stop(*state)
+    # from the state of setpoint i0 - 1: Ruckig's time-optimal stop, stretched to whole periods
+    assert n == int(np.ceil(duration / lim.period - 1e-9))
+    _, distance = ruckig_stop(*state, minimum_duration=n * lim.period)
+    assert (s[i0 + n - 1] - s[i0 - 1]) / sc == pytest.approx(distance, rel=1e-9)
+    assert job.retimings == 1                                    # the resume (the hold was the node's)
+
+
+def test_a_hold_in_the_node_within_the_final_stop_horizon_is_not_made(robot, butterfly_doc):
+    """Within a path stop's horizon of the end of the complete plan no hold is made (the caller's
+    re-timing refuses it too: test_stream_override); the job ends as planned."""
+    rows = []
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        k = 0
+        while not feed.done:
+            k = read(feed, rows, k, 100)
+        n_total = len(feed)
+        k = read(feed, rows, k, n_total - 60 - k)
+        assert hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG) is None
+        while k < len(feed):
+            rows.append(feed.get(k))
+            k += 1
+    check_rows(butterfly_doc, robot, rows, [1.0])
+    assert len(rows) == n_total and not feed.held
+
+
+def test_a_problem_in_the_holds_own_rows_fails_the_job_with_where_it_lies(robot, butterfly_doc):
+    """The stop's rows are checked as every setpoint is: with joint accelerations allowed at a
+    tenth of what the stop needs, the check fails the job (``trouble``: the setpoint index in the
+    stop, the joint, the reason) instead of handing the row on."""
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        rows = []
+        k = read(feed, rows, 0, 1200)
+        wait_rows(feed, 1300)
+        tight = CFG.replace(limits={"acceleration": [0.05] * 6})
+        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, tight)
+        assert h is not None
+        exc = feed.trouble
+        assert isinstance(exc, PlanRejected) and "acceleration" in exc.reason, exc
+        assert h.index <= exc.index < h.index + h.setpoints and exc.joint in robot.joint_names
+        assert not feed.available(exc.index)                    # the offending row was not handed on
+
+
+def test_through_the_planning_process_the_pause_ends_its_planning_and_the_resume_the_job(robot, butterfly_doc):
+    """With the planning process (ros.stream_worker): after the hold's 'pause' at most the chunks
+    already in flight (its credit) arrive; the resume from the held state plans on to the end."""
+    from nurbs_interp_ros.config import planner_config
+    from nurbs_interp_ros.ros.stream_feed import ChunkFeed
+    from nurbs_interp_ros.ros.stream_worker import RemoteStreamJob
+    job = RemoteStreamJob(butterfly_doc, planner_config(), CFG, 1e-3)
+    arrived, lock = [], threading.Lock()
+    real = job._chunk
+
+    def counted(d):
+        with lock:
+            arrived.append(time.monotonic())
+        return real(d)
+    job._chunk = counted
+    feed = ChunkFeed(job, start=0)
+    rows = []
+    try:
+        k = read(feed, rows, 0, 700)
+        wait_rows(feed, 800)
+        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
+        assert h is not None
+        t_pause = time.monotonic()
+        k = read(feed, rows, k, h.setpoints + 300)
+        time.sleep(0.5)                          # the whole butterfly would be planned by now
+        with lock:
+            after = sum(t > t_pause for t in arrived)
+        assert after <= 3, after                 # credit: 3 chunks ahead of the node
+        assert feed.held and feed.retime(k + 20, 1.0) == k + 20
+        wait_spliced(feed)
+        while k < len(feed) and k < 40_000:
+            rows.append(feed.get(k))
+            k += 1
+    finally:
+        feed.close()
+        job.close()
+    assert feed.trouble is None, feed.trouble
+    check_rows(butterfly_doc, robot, rows, [1.0])
