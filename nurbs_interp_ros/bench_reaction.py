@@ -15,15 +15,22 @@ without DDS. At fixed curve setpoints of the butterfly a re-timing is asked for 
   release after the core plan (``plan_ms``), and that chunk back through the pipe to the splice;
 * ``reaction_ms``: request -> the first re-timed row read (published) by the 1 kHz reader: the
   message-to-first-changed-setpoint time.
+
+The hold (feed scale 0) is made as planner_node makes it (``by`` node: ros.stream_hold, in a
+thread of its own as the node's executor runs it, while the reader reads): ``plan_ms`` is then
+its stop's set-up, ``rows_ms`` the time to its first rows; the resume after it goes through the
+planning process (``by`` process) as every other change.
 """
 from __future__ import annotations
 
+import threading
 import time
 
 __all__ = ["bench_reaction"]
 
 CHANGES = ((900, 0.5), (1700, 1.5), (2400, 0.2), (3000, 1.0), (3600, 0.0), (None, 1.0))
 REACTION = 20
+SPIN_NS = 200_000             # planner_node's stream.spin (config/planner.yaml)
 LIMIT = 30_000                # setpoints: a run that does not end is a failure, not a hang
 
 
@@ -32,7 +39,17 @@ def _first_of(feed, gen: int):
     return feed.spliced[min(later)] if later else None
 
 
-def _run(doc, planner_cfg, robot_cfg) -> list[dict]:
+def _hold(feed, waiting, tools) -> None:
+    """The hold as planner_node's executor makes it (a thread beside the reader)."""
+    from .ros.stream_hold import hold_in_node
+
+    def started(st):
+        waiting.update(gen=st.gen, index=st.index - 1, setup_ms=1e3 * st.setup_s, tries=st.tries)
+    threading.Thread(target=hold_in_node, args=(feed, *tools, started), daemon=True).start()
+
+
+def _run(doc, planner_cfg, robot_cfg, tools) -> list[dict]:
+    from .ros.realtime import sleep_until
     from .ros.stream_feed import ChunkFeed
     from .ros.stream_worker import RemoteStreamJob
     job = RemoteStreamJob(doc, planner_cfg, robot_cfg, doc.limits.period)
@@ -51,27 +68,30 @@ def _run(doc, planner_cfg, robot_cfg) -> list[dict]:
                                                                    and k >= feed.held_index + 200)):
                 _, scale = todo.pop(0)
                 t_req = time.perf_counter()
-                i = feed.retime(k + feed.lead(scale, REACTION), scale)   # as FeedControl asks
-                if i is not None:
-                    waiting = {"scale": scale, "index": i, "t": t_req, "gen": feed.asked_gen,
+                if scale == 0.0:                 # a hold: made in the node (by a thread of its own)
+                    waiting = {"scale": 0.0, "index": None, "t": t_req, "gen": None, "by": "node",
                                "n_events": len(events), "rows": None}
-            first = None if waiting is None else _first_of(feed, waiting["gen"])
+                    _hold(feed, waiting, tools)
+                elif (i := feed.retime(k + feed.lead(scale, REACTION), scale)) is not None:   # as FeedControl asks
+                    waiting = {"scale": scale, "index": i, "t": t_req, "gen": feed.asked_gen, "by": "process",
+                               "n_events": len(events), "rows": None}
+            first = None if waiting is None or waiting["gen"] is None else _first_of(feed, waiting["gen"])
             if first is not None and waiting["rows"] is None:
                 waiting["rows"] = time.perf_counter()
             feed.get(k)
             t_next = max(t_next + 1e-3, time.perf_counter() - 0.05)
-            while time.perf_counter() < t_next:
-                pass
+            sleep_until(int(t_next * 1e9), SPIN_NS)   # as the node's streamer waits (stream.spin)
             if first is not None and k >= first:
                 t = time.perf_counter()
                 ev = [e for e in events[waiting["n_events"]:] if e[1] == "retimed"]
                 w = waiting
-                rows.append({"feed_scale": w["scale"], "asked_after": w["index"], "spliced_after": first - 1,
-                             "tries": max(feed.spliced) - w["gen"] + 1,
-                             "reply_ms": 1e3 * (ev[0][0] - w["t"]) if ev else float("nan"),
-                             "plan_ms": 1e3 * ev[0][2].get("plan_s", float("nan")) if ev else float("nan"),
+                node = w["by"] == "node"
+                rows.append({"feed_scale": w["scale"], "by": w["by"], "asked_after": w["index"], "spliced_after": first - 1,
+                             "tries": w["tries"] if node else max(feed.spliced) - w["gen"] + 1,
+                             "reply_ms": 1e3 * (ev[0][0] - w["t"]) if ev and not node else float("nan"),
+                             "plan_ms": w["setup_ms"] if node else 1e3 * ev[0][2].get("plan_s", float("nan")) if ev else float("nan"),
                              "rows_ms": 1e3 * (w["rows"] - w["t"]),
-                             **_stages(feed.retime_timings[-1] if feed.retime_timings else {}),
+                             **_stages({} if node or not feed.retime_timings else feed.retime_timings[-1]),
                              "reaction_ms": 1e3 * (t - w["t"])})
                 waiting = None
             k += 1
@@ -98,12 +118,18 @@ def bench_reaction(quick: bool) -> list[dict]:
     doc = read_document(json.loads((Path(__file__).resolve().parent / "data" / "butterfly.json").read_text()))
     robot_cfg = load_robot_config()
     warm_up(robot_cfg, planner_config())
+    from .robot.ik import PenIk
+    from .robot.model import RobotModel
+    from .ros import setpoints  # noqa: F401 - imported by planner_node before any hold, as here
+    from .ros.stream_hold import SetupEstimate
+    robot = RobotModel(robot_cfg.model)
+    tools = (PenIk(robot, robot_cfg.ik), robot, robot_cfg, SetupEstimate())
     interval = sys.getswitchinterval()
     sys.setswitchinterval(2e-4)        # as planner_node runs (ros.planner_node.main)
     try:
         out = []
         for run in range(1 if quick else 3):
-            for row in _run(doc, planner_config(), robot_cfg):
+            for row in _run(doc, planner_config(), robot_cfg, tools):
                 out.append({"run": run, **row})
         return out
     finally:

@@ -45,7 +45,7 @@ class ChunkFeed:
     # Re-timing latencies [s] (request -> first re-timed chunk here) per kind, no faster than the
     # running plan, faster, or a resume, as seen by the feeds of this process (its jobs one by one); until
     # seen, about what they took on this 2-core machine with the nodes running (bench section 9).
-    latency_s = {"slower": 0.06, "faster": 0.06, "resume": 0.02}
+    latency_s = {"slower": 0.03, "faster": 0.03, "resume": 0.02}
 
     def __init__(self, job, start: int, max_ahead: int = 2000, wait_s: float = 0.5):
         self.job, self.start, self.max_ahead, self.wait_s = job, int(start), int(max_ahead), wait_s
