@@ -104,8 +104,9 @@ def test_a_problem_in_the_holds_own_rows_fails_the_job_with_where_it_lies(robot,
         assert h is not None
         exc = feed.trouble
         assert isinstance(exc, PlanRejected) and "acceleration" in exc.reason, exc
-        assert h.index <= exc.index < h.index + h.setpoints and exc.joint in robot.joint_names
-        assert not feed.available(exc.index)                    # the offending row was not handed on
+        # (the first check covers setpoint index - 1 too: its acceleration with the stop after it)
+        assert h.index - 1 <= exc.index < h.index + h.setpoints and exc.joint in robot.joint_names
+        assert not feed.available(h.index)                      # no row of the stop was handed on
 
 
 def test_through_the_planning_process_the_pause_ends_its_planning_and_the_resume_the_job(robot, butterfly_doc):
@@ -146,3 +147,60 @@ def test_through_the_planning_process_the_pause_ends_its_planning_and_the_resume
         job.close()
     assert feed.trouble is None, feed.trouble
     check_rows(butterfly_doc, robot, rows, [1.0])
+
+
+def test_a_bug_in_making_the_holds_rows_fails_the_job_instead_of_leaving_the_stream_waiting(
+        robot, butterfly_doc, monkeypatch):
+    """Anything but a problem of the check (a bug) in the stop's IK ends up in the feed's
+    ``error`` (the streamer stops the job on its path and logs the traceback), not in a feed that
+    is neither held nor done, whose streamer would wait for rows forever."""
+    from nurbs_interp_ros.ros.setpoints import PathStop
+    real, calls = PathStop.solve, []
+
+    def broken(self, i):
+        calls.append(i)
+        if len(calls) == 7:
+            raise RuntimeError("a bug in the stop's IK")
+        return real(self, i)
+    monkeypatch.setattr(PathStop, "solve", broken)
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        read(feed, [], 0, 1200)
+        wait_rows(feed, 1300)
+        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
+        assert h is not None and isinstance(feed.error, RuntimeError) and feed.trouble is feed.error
+        assert not feed.held
+
+
+def test_after_a_hold_in_the_node_a_continuation_starts_where_the_resume_began(robot, butterfly_doc):
+    """StreamJob.continue_at (the planning process's 'continue as it was' and its override cap):
+    with nothing of the resumed plan handed on yet it re-times from the resume's own state (the
+    held rest), not from the last setpoint of the plan the node's hold replaced."""
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        k = read(feed, [], 0, 1500)
+        wait_rows(feed, 1600)
+        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
+        old_last = job.last_handed_on()
+        read(feed, [], k, h.setpoints + 30)
+        q, _, f = feed.held_row
+        rest = (float(f[0]), float(f[1]) / job.scale, 0.0, 0.0, 0.0)
+        i_rest = feed.held_index
+        job.retime(i_rest, 1.0, h.gen + 1, rest, (q, q))
+        info = job.continue_at(0.9)
+        assert info["index"] == i_rest != old_last and info["u"] == rest[0] and info["s"] == rest[1]
+
+
+def test_a_continuation_of_a_moving_plan_goes_on_from_its_last_state_not_from_rest(robot, butterfly_doc):
+    """continue_at on a moving plan re-times after its last setpoint handed on from that
+    setpoint's state: the next chunk's first speed follows on within a_t x T (it began at rest
+    before: a jump of the whole speed)."""
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        read(feed, [], 0, 600)
+        wait_rows(feed, 900)
+        last = job._history[-1]
+        v_end = float(last.samples.v[-1])
+        assert v_end > 10.0                          # moving [mm/s]
+        job.continue_at(1.0)
+        chunk = job.next_chunk()
+        lim = butterfly_doc.limits
+        assert chunk.k0 == last.k0 + len(last)
+        assert abs(float(chunk.samples.v[0]) - v_end) <= lim.max_tangential_acceleration * lim.period * 1.01

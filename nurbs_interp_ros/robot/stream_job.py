@@ -86,6 +86,7 @@ class StreamJob:
     _cv: Any = field(default_factory=threading.Condition, repr=False)
     _closed: bool = False
     pieces: Any = None               # core.curve_pieces.PieceCache shared by the job's plans
+    _origin: Any = None              # (index, state, before) the current plan was re-timed from
 
     @property
     def curve(self):
@@ -167,7 +168,8 @@ class StreamJob:
         its stream's generator may be gone (interrupted): re-time after the last setpoint handed
         on at its feed scale and generation to go on with it."""
         with self._cv:
-            self.planner, self.stream, self.gen, self.feed_scale, self.held, self._history = self._undo
+            (self.planner, self.stream, self.gen, self.feed_scale, self.held, self._history,
+             self._origin) = self._undo
             self._rest = None
             self.retimings -= 1
 
@@ -179,6 +181,16 @@ class StreamJob:
         with self._cv:
             self._rest, self.held, self.gen = None, True, int(gen)
             self._cv.notify_all()
+
+    def continue_at(self, feed_scale: float, ik: PenIk | None = None) -> dict:
+        """Re-time the current plan at ``feed_scale`` (the same generation: the consumer sees a
+        continuation) after its last setpoint handed on - or, if none of it has been handed on yet
+        (a re-timing's first chunk), from where it began (the state it was re-timed from)."""
+        last = self._history[-1] if self._history else None
+        if self._origin is None or (last is not None and getattr(last, "gen", 0) == self.gen):
+            return self.retime(self.last_handed_on(), feed_scale, self.gen, ik=ik)
+        i, state, before = self._origin
+        return self.retime(i, feed_scale, self.gen, state, before, ik=ik)
 
     def last_handed_on(self) -> int:
         """Index of the last setpoint handed on (a re-timing after it changes nothing sent)."""
@@ -215,7 +227,7 @@ class StreamJob:
                 u, s, v, a, j = state
                 state = PathState(k=i, u=u, s=s, v=max(v, 0.0), a=a, j=j)
                 before = tuple(np.asarray(x, float) for x in before)
-            elif i >= end:                            # at rest at the hold's end
+            elif i >= end and self.held:              # at rest at the hold's end
                 (u, s, _, _, _), q = self._sample(end)
                 state, before = PathState(k=i, u=u, s=s, v=0.0, a=0.0, j=0.0), (q, q)
             else:
@@ -234,7 +246,9 @@ class StreamJob:
                                  old.placement, horizon.setpoints, horizon_distance=horizon.distance,
                                  start_index=i + 1, before=before, figures_from=old, trusted_s=trusted,
                                  stop_limits=(lim.max_tangential_acceleration, lim.max_jerk))
-            self._undo = (self.planner, self.stream, self.gen, self.feed_scale, self.held, list(self._history))
+            self._undo = (self.planner, self.stream, self.gen, self.feed_scale, self.held, list(self._history),
+                          self._origin)
+            self._origin = (i, (u, state.s, state.v, state.a, state.j), before)
             self.planner, self.stream, self._rest = planner, stream, iter(stream)
             self.gen = self.gen + 1 if gen is None else int(gen)
             self.feed_scale, self.held, self.retimings = scale, False, self.retimings + 1

@@ -105,13 +105,14 @@ class FeedControl:
         ik, robot, cfg = self._hold_tools()
 
         def started(start):                # (before the stop's first setpoint can go out)
-            with self._lock:
-                self.pending[start.gen] = {"kind": "hold", "requested": 0.0, "index": start.index - 1,
-                                           "t_msg": t_msg, "by": "node"}
+            with self._lock:               # a re-timing asked for before is superseded by the hold
+                self.pending = {start.gen: {"kind": "hold", "requested": 0.0, "index": start.index - 1,
+                                            "t_msg": t_msg, "by": "node"}}
+                self._announce.clear()
+            self.hold = True
         start = hold_in_node(feed, ik, robot, cfg, self._hold_setup, started)
         if start is None:
             return False
-        self.hold = True
         self.status(job, "holding", override=self.override, index=start.index, by="node",
                     stop_setpoints=start.setpoints, lead=start.lead, setup_ms=round(start.setup_s * 1e3, 3),
                     tries=start.tries)

@@ -277,8 +277,8 @@ class ChunkFeed:
         the planning process's chunks from now on (a generation of the node's, returned) and a
         re-timing asked for go. None if i was read or the plan changed since :meth:`peek`."""
         with self._cv:
-            if self.trouble or self._closed or self.held or i <= self._read or self._gen != gen_seen:
-                return None
+            if self.trouble or self._closed or self.held or i <= self._read + 2 or self._gen != gen_seen:
+                return None                            # (+ 2: time for the stop's first batch)
             self._drop_after(i - 1)
             self._ready = i
             self._gen_asked += 1
@@ -299,10 +299,11 @@ class ChunkFeed:
                 self._set_held()
             self._cv.notify_all()
 
-    def fail(self, problem: Exception) -> None:
-        """A problem found in the node's own rows: the job stops along the path (``trouble``)."""
+    def fail(self, exc: Exception) -> None:
+        """A problem (robot.job.REJECTIONS) or a bug in making the node's own rows: the job stops."""
+        from nurbs_interp_ros.robot.job import REJECTIONS
         with self._cv:
-            self.problem = problem
+            self.problem, self.error = (exc, self.error) if isinstance(exc, REJECTIONS) else (self.problem, exc)
             self._cv.notify_all()
 
     def _set_held(self) -> None:

@@ -35,6 +35,7 @@ __all__ = ["HoldStart", "SetupEstimate", "hold_in_node", "HOLD_LEAD", "HOLD_BATC
 # batch's IK): it must be ready before the streamer gets there, else it is made again further ahead.
 HOLD_LEAD = 3
 HOLD_BATCH = 10
+FIRST_BATCH = 4                # the first batch is short: the streamer needs it first
 _TRIES = 3
 
 
@@ -80,8 +81,8 @@ def hold_in_node(feed, ik, robot, robot_cfg, estimate: SetupEstimate | None = No
         seen = feed.peek(lead)
         if seen is None:
             return None
-        i0, gen_seen, (q1, f1), q2, blocks, complete = seen
-        stop = _stop(feed, ik, robot_cfg.placement, i0, f1, q1, blocks, complete)
+        i0, gen_seen, (q1, f1), q2, blocks, _ = seen
+        stop = _stop(feed, ik, robot_cfg.placement, i0, f1, q1, blocks)
         took = time.perf_counter() - t0
         estimate.seen(took)
         if stop is None:
@@ -93,48 +94,53 @@ def hold_in_node(feed, ik, robot, robot_cfg, estimate: SetupEstimate | None = No
         return None
     getattr(feed.job, "pause", lambda gen: None)(gen)
     start = HoldStart(index=i0, gen=gen, setpoints=stop.n, lead=lead, setup_s=took, tries=tries)
-    if started is not None:
-        started(start)
-    _hand_on(feed, stop, i0, (q2, q1), robot, robot_cfg.limits)
+    try:
+        if started is not None:
+            started(start)
+        _hand_on(feed, stop, i0, (q2, q1), robot, robot_cfg.limits,
+                 lambda: estimate.seen(time.perf_counter() - t0))
+    except Exception as exc:  # noqa: BLE001 - PlanRejected: a problem; else a bug (its traceback)
+        feed.fail(exc)                         # either way the streamer stops the job on its path
     return start
 
 
 class RowTable:
     """u(s) [document units] along the feed's rows from the stop's start on: Newton from the row
     at or before each s (core.arclength.u_of_s_near: their u and s are the plan's, to its own
-    ~1e-13), no arc-length table to build. ``total_length``: the last row's s if the plan is
-    complete (that row is u = 1), else unbounded (the plan's own brake to its end lies beyond)."""
+    ~1e-13), no arc-length table to build. ``total_length``: the last row's s (a stop that ends
+    beyond it gets a table of the curve instead, ChunkFeed.path_stop)."""
 
-    def __init__(self, curve, u: np.ndarray, s: np.ndarray, complete: bool):
+    def __init__(self, curve, u: np.ndarray, s: np.ndarray):
         self.curve, self.u, self.s = curve, u, s
-        self.last_s = float(s[-1])
-        self.total_length = self.last_s if complete else np.inf
+        self.total_length = float(s[-1])
 
     def u_of_s(self, s) -> np.ndarray:
         from nurbs_interp_ros.core.arclength import u_of_s_near
         s = np.atleast_1d(np.asarray(s, float))
         j = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.s.size - 1)
-        return u_of_s_near(self.curve, self.u[j], self.s[j], s, 1e-14 * max(self.last_s, 1.0))
+        return u_of_s_near(self.curve, self.u[j], self.s[j], s, 1e-14 * max(self.total_length, 1.0))
 
 
-def _stop(feed, ik, placement, i0: int, f1, q1, blocks, complete: bool):
+def _stop(feed, ik, placement, i0: int, f1, q1, blocks):
     """The PathStop from curve setpoint i0 - 1 (feed row ``f1``, joints ``q1``) through u(s) on
     the feed's rows (:class:`RowTable`), or on a table of the curve (ChunkFeed.path_stop) where
     it would end beyond them; None if it passes the curve's end."""
     from .setpoints import PathStop
     sc = feed.job.scale
     rows = np.concatenate([f[max(i0 - 1 - k0, 0):] for k0, f in blocks if k0 + len(f) >= i0])
-    table = RowTable(feed.job.curve, rows[:, 0], rows[:, 1] / sc, complete)
+    table = RowTable(feed.job.curve, rows[:, 0], rows[:, 1] / sc)
     stop = PathStop(feed.job, table, ik, placement, feed.start + i0, float(f1[1]) / sc,
                     float(f1[2]) / sc, float(f1[3]) / sc, q1)
-    if stop.fits() and stop.s_end <= table.last_s:
+    if stop.fits():                            # (u(s) is made only for a stop that fits)
         return stop
     return feed.path_stop(ik, placement, feed.start + i0, f1, q1)
 
 
-def _hand_on(feed, stop, i0: int, before: tuple, robot, limits) -> None:
-    """Solve, check and hand the stop's setpoints to ``feed`` batch by batch; each batch's last
-    row waits for its successor (its acceleration check and its central-difference qd)."""
+def _hand_on(feed, stop, i0: int, before: tuple, robot, limits, first_out) -> None:
+    """Solve, check and hand the stop's setpoints to ``feed`` batch by batch (the first of
+    FIRST_BATCH; ``first_out()`` once it is out); each batch's last row waits for its successor
+    (its acceleration check and its central-difference qd). The first check covers setpoint
+    i0 - 1 too: its acceleration with the stop's first setpoint after it."""
     from nurbs_interp_ros.robot.ik import PlanRejected, check_continuation
     n = stop.n
     if n == 0:                                 # at rest already: held at i0 - 1
@@ -143,27 +149,30 @@ def _hand_on(feed, stop, i0: int, before: tuple, robot, limits) -> None:
     q = np.empty((n, 6))
     man = np.empty(n)
     rows = np.empty((n, 5))
-    done = 0                                   # rows handed on
-    try:
-        for b in range(0, n, HOLD_BATCH):
-            e = min(b + HOLD_BATCH, n)
-            for i in range(b, e):
-                res, rows[i] = stop.solve(i)
-                if not res.converged:
-                    raise PlanRejected(i0 + i, (i0 + i) * PERIOD, None, "unreachable: IK did not converge "
-                                       "(the feed hold's stop)", res.position_error, stop.ik.cfg.residual_max)
-                q[i], man[i] = res.q, res.manipulability
-            last = e == n
-            upto = n if last else e - 1        # rows done .. upto - 1 go now
-            prev = before if done == 0 else (q[done - 2] if done >= 2 else before[1], q[done - 1])
-            check_continuation(q[done:upto], prev, None if last else q[upto], man[done:upto],
-                               robot, limits, PERIOD, i0 + done)
-            qp = np.vstack([prev[1], q[done:upto], q[upto - 1:upto] if last else q[upto:upto + 1]])
-            qd = (qp[2:] - qp[:-2]) / (2.0 * PERIOD)
-            if last:
-                qd[-1] = 0.0                   # at rest
-            feed.append_rows((i0 + done, q[done:upto].copy(), qd, stop.targets[done:upto].copy(),
-                              rows[done:upto].copy()), held=last)
-            done = upto
-    except PlanRejected as exc:
-        feed.fail(exc)
+    done, e = 0, 0                             # rows handed on, rows solved
+    while done < n:
+        b, e = e, min(e + (FIRST_BATCH if e == 0 else HOLD_BATCH), n)
+        for i in range(b, e):
+            res, rows[i] = stop.solve(i)
+            if not res.converged:
+                raise PlanRejected(i0 + i, (i0 + i) * PERIOD, None, "unreachable: IK did not converge "
+                                   "(the feed hold's stop)", res.position_error, stop.ik.cfg.residual_max)
+            q[i], man[i] = res.q, res.manipulability
+        last = e == n
+        upto = n if last else e - 1            # rows done .. upto - 1 go now
+        prev = before if done == 0 else (q[done - 2] if done >= 2 else before[1], q[done - 1])
+        nxt = None if last else q[upto]
+        if done == 0:                          # setpoint i0 - 1 with its new successor, too
+            check_continuation(np.vstack([before[1], q[:upto]]), (before[0], before[0]), nxt,
+                               np.concatenate([[np.inf], man[:upto]]), robot, limits, PERIOD, i0 - 1)
+        else:
+            check_continuation(q[done:upto], prev, nxt, man[done:upto], robot, limits, PERIOD, i0 + done)
+        qp = np.vstack([prev[1], q[done:upto], q[upto - 1:upto] if last else q[upto:upto + 1]])
+        qd = (qp[2:] - qp[:-2]) / (2.0 * PERIOD)
+        if last:
+            qd[-1] = 0.0                       # at rest
+        feed.append_rows((i0 + done, q[done:upto].copy(), qd, stop.targets[done:upto].copy(),
+                          rows[done:upto].copy()), held=last)
+        if done == 0:
+            first_out()
+        done = upto

@@ -163,7 +163,8 @@ def _serve_chunks(conn, n, job, credit: int, ik):
     while True:
         if chunk is None and inbox.kept is None:
             if broken:                               # interrupted by what did not re-time it:
-                job.retime(job.last_handed_on(), job.feed_scale, job.gen, ik=ik)   # continue as it was
+                if not job.held:                     # continue as it was (held or paused: stay so)
+                    job.continue_at(job.feed_scale, ik)
                 broken = False
             job.stream.interrupt = inbox
             try:
@@ -244,9 +245,8 @@ def _next_capped(conn, n, job, ik):
             if not joint_rate or job.feed_scale <= 1.0:
                 raise
             scale = max(1.0, job.feed_scale * CAP_STEP)
-            i = job.last_handed_on()
             job.cap = scale
-            info = job.retime(i, scale, job.gen, ik=ik)
+            info = job.continue_at(scale, ik)
             info.update(reason=f"{exc.reason} ({exc.joint}, {exc.value:.4g} > {exc.limit:.4g}) at setpoint {exc.index}")
             conn.send((n, "capped", info))
 
