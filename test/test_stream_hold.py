@@ -12,7 +12,8 @@ import pytest
 
 from nurbs_interp_ros.robot.ik import PenIk, PlanRejected
 from nurbs_interp_ros.ros.stream_hold import SetupEstimate, hold_in_node
-from test_stream_override import CFG, check_rows, job_feed, robot, wait_rows, wait_spliced  # noqa: F401
+from test_stream_override import (CFG, check_rows, job_feed, read_to_end, remote_feed, robot,  # noqa: F401
+                                  wait_rows, wait_spliced)
 
 pytestmark = pytest.mark.pinocchio
 
@@ -54,9 +55,7 @@ def test_a_hold_in_the_node_stops_at_once_on_the_path_and_resumes_to_the_exact_e
         assert feed.held and feed.held_index == h.index + h.setpoints - 1
         assert feed.retime(k + 20, 1.0) == k + 20
         wait_spliced(feed)
-        while k < len(feed):
-            rows.append(feed.get(k))
-            k += 1
+        read_to_end(feed, rows, k)
     assert feed.trouble is None, feed.trouble
     u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
     f = np.array([r[3] for r in rows])
@@ -84,9 +83,7 @@ def test_a_hold_in_the_node_within_the_final_stop_horizon_is_not_made(robot, but
         n_total = len(feed)
         k = read(feed, rows, k, n_total - 60 - k)
         assert hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG) is None
-        while k < len(feed):
-            rows.append(feed.get(k))
-            k += 1
+        read_to_end(feed, rows, k)
     check_rows(butterfly_doc, robot, rows, [1.0])
     assert len(rows) == n_total and not feed.held
 
@@ -112,21 +109,17 @@ def test_a_problem_in_the_holds_own_rows_fails_the_job_with_where_it_lies(robot,
 def test_through_the_planning_process_the_pause_ends_its_planning_and_the_resume_the_job(robot, butterfly_doc):
     """With the planning process (ros.stream_worker): after the hold's 'pause' at most the chunks
     already in flight (its credit) arrive; the resume from the held state plans on to the end."""
-    from nurbs_interp_ros.config import planner_config
-    from nurbs_interp_ros.ros.stream_feed import ChunkFeed
-    from nurbs_interp_ros.ros.stream_worker import RemoteStreamJob
-    job = RemoteStreamJob(butterfly_doc, planner_config(), CFG, 1e-3)
-    arrived, lock = [], threading.Lock()
-    real = job._chunk
+    arrived, lock, rows = [], threading.Lock(), []
 
-    def counted(d):
-        with lock:
-            arrived.append(time.monotonic())
-        return real(d)
-    job._chunk = counted
-    feed = ChunkFeed(job, start=0)
-    rows = []
-    try:
+    def count_chunks(job):
+        real = job._chunk
+
+        def counted(d):
+            with lock:
+                arrived.append(time.monotonic())
+            return real(d)
+        job._chunk = counted
+    with remote_feed(butterfly_doc, CFG, count_chunks) as (job, feed):
         k = read(feed, rows, 0, 700)
         wait_rows(feed, 800)
         h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
@@ -139,12 +132,7 @@ def test_through_the_planning_process_the_pause_ends_its_planning_and_the_resume
         assert after <= 3, after                 # credit: 3 chunks ahead of the node
         assert feed.held and feed.retime(k + 20, 1.0) == k + 20
         wait_spliced(feed)
-        while k < len(feed) and k < 40_000:
-            rows.append(feed.get(k))
-            k += 1
-    finally:
-        feed.close()
-        job.close()
+        read_to_end(feed, rows, k)
     assert feed.trouble is None, feed.trouble
     check_rows(butterfly_doc, robot, rows, [1.0])
 

@@ -50,10 +50,8 @@ def wait_spliced(feed, timeout=30.0):
 
 
 @contextlib.contextmanager
-def job_feed(robot, doc, feed_scale=1.0):
-    """A windowed job of ``doc`` and its ChunkFeed (closed after)."""
-    job = start_stream_job(doc, planner_config(), CFG, period=1e-3, robot=robot, ik=PenIk(robot, CFG.ik),
-                           feed_scale=feed_scale)
+def feed_of(job):
+    """The ChunkFeed of ``job`` (the feed and the job closed after)."""
     feed = ChunkFeed(job, start=0)
     try:
         yield job, feed
@@ -62,9 +60,24 @@ def job_feed(robot, doc, feed_scale=1.0):
         job.close()
 
 
-def read_to_end(feed, rows, k):
-    """Rows k .. the end appended to ``rows``."""
-    while k < len(feed):
+def job_feed(robot, doc, feed_scale=1.0):
+    """A windowed job of ``doc`` in this process and its ChunkFeed (a context manager)."""
+    return feed_of(start_stream_job(doc, planner_config(), CFG, period=1e-3, robot=robot,
+                                    ik=PenIk(robot, CFG.ik), feed_scale=feed_scale))
+
+
+def remote_feed(doc, cfg, prepare=lambda job: None):
+    """A job in the planning process (ros.stream_worker) and its ChunkFeed (a context manager);
+    ``prepare(job)`` before the feed starts reading it."""
+    from nurbs_interp_ros.ros.stream_worker import RemoteStreamJob
+    job = RemoteStreamJob(doc, planner_config(), cfg, 1e-3)
+    prepare(job)
+    return feed_of(job)
+
+
+def read_to_end(feed, rows, k, limit=40_000):
+    """Rows k .. the end (at most ``limit``) appended to ``rows``."""
+    while k < len(feed) and k < limit:
         rows.append(feed.get(k))
         k += 1
 
@@ -250,25 +263,18 @@ def test_an_override_the_joints_cannot_follow_is_capped_and_the_job_ends_within_
     1.5 (123 %); an override to 1.5 mid-curve is lowered in 10 % steps ('capped', with the
     reason) instead of failing the job. Every streamed joint velocity within the limit, the path
     limits at every row, the exact end."""
-    from nurbs_interp_ros.ros.stream_worker import RemoteStreamJob
     scale_v = 0.18
     slow = CFG.replace(limits={"velocity_scale": scale_v})
-    job = RemoteStreamJob(butterfly_doc, planner_config(), slow, 1e-3)
-    events = []
-    job.listener = lambda kind, info: events.append((kind, info))
-    feed = ChunkFeed(job, start=0)
-    rows = []
-    try:
-        k = 0
-        while k < len(feed) and k < 40_000:
-            if k == 300:                    # before the joints' fastest stretch (~0.5-0.6 s)
-                wait_rows(feed, k + 20)
-                retime(feed, k + 20, 1.5)
+    events, rows = [], []
+
+    def listen(job):
+        job.listener = lambda kind, info: events.append((kind, info))
+    with remote_feed(butterfly_doc, slow, listen) as (job, feed):
+        for k in range(300):                # before the joints' fastest stretch (~0.5-0.6 s)
             rows.append(feed.get(k))
-            k += 1
-    finally:
-        feed.close()
-        job.close()
+        wait_rows(feed, 320)
+        retime(feed, 320, 1.5)
+        read_to_end(feed, rows, 300)
     assert feed.trouble is None, feed.trouble
     capped = [info for kind, info in events if kind == "capped"]
     print("capped:", [(c["feed_scale"], c["reason"]) for c in capped])
