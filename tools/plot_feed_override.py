@@ -1,6 +1,7 @@
 """The README's feed override figure: the butterfly streamed through the robot pipeline (the
 planning process and ChunkFeed, as planner_node runs it, read at 1 kHz without DDS) with override
-steps 1.0 -> 0.5 -> 1.5, a feed hold and a resume; v(t), a(t) from the streamed feed rows.
+steps 1.0 -> 0.5 -> 1.5, a feed hold (made as the node makes it: ros.stream_hold) and a resume;
+v(t), a(t) from the streamed feed rows.
 
     .venv/bin/python tools/plot_feed_override.py docs/feed_override.png
 """
@@ -17,23 +18,32 @@ def main(out: str) -> int:
 
     from nurbs_interp_ros.config import load_document, planner_config
     from nurbs_interp_ros.robot.config import load_robot_config
+    from nurbs_interp_ros.robot.ik import PenIk
+    from nurbs_interp_ros.robot.model import RobotModel
     from nurbs_interp_ros.ros.stream_feed import ChunkFeed
+    from nurbs_interp_ros.ros.realtime import sleep_until
+    from nurbs_interp_ros.ros.stream_hold import hold_in_node
     from nurbs_interp_ros.ros.stream_worker import RemoteStreamJob, shut_down_servers, warm_up
     from pathlib import Path
     cfg = load_robot_config()
+    robot = RobotModel(cfg.model)
     warm_up(cfg)
     doc = load_document(Path(__file__).resolve().parents[1] / "nurbs_interp_ros" / "data" / "butterfly.json")
     job = RemoteStreamJob(doc, planner_config(), cfg, doc.limits.period)
     feed = ChunkFeed(job, start=0)
     changes = {700: 0.5, 1900: 1.5, 2900: 0.0}
     marks, rows, k, held_at = [], [], 0, None
+    t_next = time.perf_counter()
     try:
         while k < len(feed):
             if k in changes:
                 while not feed.available(k + 21):
                     time.sleep(0.001)
-                feed.retime(k + 20, changes[k])
-                marks.append((k + 20, "hold" if changes[k] == 0 else f"override {changes[k]:g}"))
+                if changes[k] == 0.0:            # the hold, as planner_node makes it
+                    marks.append((hold_in_node(feed, PenIk(robot, cfg.ik), robot, cfg).index, "hold"))
+                else:
+                    feed.retime(k + 20, changes[k])
+                    marks.append((k + 20, f"override {changes[k]:g}"))
             if feed.held and held_at is None and k >= feed.held_index:
                 held_at = k
             if held_at is not None and k == held_at + 500:
@@ -41,6 +51,8 @@ def main(out: str) -> int:
                 marks.append((k + 20, "resume (1.5)"))
                 held_at = -1
             rows.append(feed.get(k)[3])
+            t_next = max(t_next + 1e-3, time.perf_counter() - 0.05)
+            sleep_until(int(t_next * 1e9), 200_000)   # read at 1 kHz, as the node's streamer
             k += 1
     finally:
         feed.close()

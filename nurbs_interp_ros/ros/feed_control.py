@@ -5,16 +5,19 @@
 0 .. ``override.max``; it holds for the running job and every later one (a knob, not a per-job
 setting). ``feed_hold`` (std_msgs/Bool): true stops the running job on its path (jerk-limited,
 the job stays alive, ``held`` with u and s); false resumes it from there at the current override.
-A change re-times the running windowed job (ros.stream_feed.ChunkFeed.retime: the planning
-process plans the rest again from the setpoint ``override.reaction_setpoints`` ahead of the
-stream). Tangential acceleration, jerk, centripetal acceleration and chord error keep the
+A hold is made by the node itself at once (ros.stream_hold: the stop along the path from a few
+setpoints ahead of the stream); a hold it cannot make there (within a stop's horizon of the
+curve's end), a resume and an override change re-time the running windowed job
+(ros.stream_feed.ChunkFeed.retime: the planning process plans the rest again from a setpoint
+ahead of the stream, at least ``override.reaction_setpoints``). Tangential acceleration, jerk, centripetal acceleration and chord error keep the
 document's limits through every change; a joint velocity or acceleration problem found ahead of
 an override above 1 lowers it (``override_capped``, with the reason) instead of failing the job.
 
 planner_status events (not terminal): ``override`` (the change reached the planning process:
 ``override``, ``requested``, ``index`` and ``u`` where it applies, ``plan_s``), ``override_capped``,
 ``override_refused`` (a bad value, or nothing to apply it to: ``reason``; the job goes on),
-``holding`` / ``held`` (u, s [m]) / ``resumed``. Every re-timing's reaction (message to the
+``holding`` (made in the node: ``by``, ``index``, ``stop_setpoints``, ``lead``, ``setup_ms``,
+``tries``) / ``held`` (u, s [m]) / ``resumed``. Every re-timing's reaction (message to the
 first changed setpoint published) is in the job's terminal status (``retimings``).
 """
 from __future__ import annotations
