@@ -32,7 +32,8 @@ __all__ = ["HoldStart", "SetupEstimate", "hold_in_node", "HOLD_LEAD", "HOLD_BATC
 # The stop starts after the setpoint at least this many periods ahead of what the streamer has
 # read, and 1.5 x the stop's set-up time seen (SetupEstimate: Ruckig, u(s) over the stop from the
 # rows: 1.2-2 ms on a quiet machine here, with an arc-length table 2.5-3.9 ms) plus 3 (the first
-# batch's IK): it must be ready before the streamer gets there, else it is made again further ahead.
+# batch's IK; 8 at first): it must be ready before the streamer gets there, else it is made again
+# further ahead.
 HOLD_LEAD = 3
 HOLD_BATCH = 10
 FIRST_BATCH = 4                # the first batch is short: the streamer needs it first
@@ -44,7 +45,7 @@ class SetupEstimate:
     """The set-up time of a hold's stop as seen [s] (max of the latest and a running mean), and
     the lead it asks for."""
 
-    seconds: float = 0.005
+    seconds: float = 0.003
 
     def lead(self) -> int:
         return max(HOLD_LEAD, int(np.ceil(1.5e3 * self.seconds)) + 3)
