@@ -192,3 +192,43 @@ def test_a_continuation_of_a_moving_plan_goes_on_from_its_last_state_not_from_re
         lim = butterfly_doc.limits
         assert chunk.k0 == last.k0 + len(last)
         assert abs(float(chunk.samples.v[0]) - v_end) <= lim.max_tangential_acceleration * lim.period * 1.01
+
+
+def test_a_resume_at_rest_that_comes_late_goes_in_after_the_setpoint_read_not_asked_again(robot, butterfly_doc):
+    """Held at rest every held row is the same: a resume whose first chunk comes after the reader
+    passed the setpoint it was asked after (made late here: its request is held back until the
+    reader is 30 setpoints past) goes in right after the one read, numbered that much later
+    (``offsets``), instead of being asked again; the motion from there is the resume's, to the
+    exact end."""
+    rows, held_back = [], []
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        k = read(feed, rows, 0, 1500)
+        wait_rows(feed, 1600)
+        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
+        k = read(feed, rows, k, h.setpoints + 100)
+        assert feed.lead(1.0, 20) == 2                       # at rest: any setpoint will do
+        real = job.retime
+        job.retime = lambda *a, **kw: held_back.append((a, kw))
+        asked = feed.retime(k + 2, 1.0)
+        k = read(feed, rows, k, 30)                          # past it before it is even planned
+        a, kw = held_back[0]
+        real(*a, **kw)
+        wait_spliced(feed)
+        read_to_end(feed, rows, k)
+    assert feed.trouble is None, feed.trouble
+    gen = max(feed.spliced)
+    assert feed.retries == 0 and feed.offsets[gen] == feed.spliced[gen] - 1 - asked == 27   # read - asked
+    u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
+    first = feed.spliced[gen]
+    assert np.all(v[h.index + h.setpoints - 1:first] == 0.0) and v[first + 5] > 0.0
+
+
+def test_a_problem_found_in_a_renumbered_generation_names_the_setpoint_as_streamed():
+    from types import SimpleNamespace
+
+    from nurbs_interp_ros.ros.renumber import shifted, shifted_problem
+    exc = shifted_problem(PlanRejected(10, 0.5, "joint2", "joint acceleration beyond configured limit",
+                                       30.0, 15.0, "1 kind(s) of violation"), 7)
+    assert exc.index == 17 and "setpoint 17" in str(exc) and exc.detail == "1 kind(s) of violation"
+    assert exc.joint == "joint2" and exc.value == 30.0 and exc.limit == 15.0
+    assert shifted(SimpleNamespace(k0=3, t=np.zeros(2)), 7).k0 == 10

@@ -19,7 +19,7 @@ class PlanRejected(ValueError):
     def __init__(self, index: int, time: float, joint: str | None, reason: str,
                  value: float = float("nan"), limit: float = float("nan"), detail: str = ""):
         self.index, self.time, self.joint, self.reason = int(index), float(time), joint, reason
-        self.value, self.limit = float(value), float(limit)
+        self.value, self.limit, self.detail = float(value), float(limit), detail
         where = f"joint {joint}" if joint else "all joints"
         msg = (f"plan rejected at setpoint {self.index} (t = {self.time:.3f} s), {where}: {reason}"
                f" (value {self.value:.6g}, limit {self.limit:.6g})")

@@ -14,7 +14,8 @@ document's limits through every change; a joint velocity or acceleration problem
 an override above 1 lowers it (``override_capped``, with the reason) instead of failing the job.
 
 planner_status events (not terminal): ``override`` (the change reached the planning process:
-``override``, ``requested``, ``index`` and ``u`` where it applies, ``plan_s``), ``override_capped``,
+``override``, ``requested``, ``index`` and ``u`` where it was asked to apply - a resume at rest
+goes in when it comes, ``retimings[].spliced_at`` -, ``plan_s``), ``override_capped``,
 ``override_refused`` (a bad value, or nothing to apply it to: ``reason``; the job goes on),
 ``holding`` (made in the node: ``by``, ``index``, ``stop_setpoints``, ``lead``, ``setup_ms``,
 ``tries``) / ``held`` (u, s [m]) / ``resumed``. Every re-timing's reaction (message to the
@@ -177,7 +178,10 @@ class FeedControl:
                         index=info.get("index"), u=info.get("u"), plan_s=info.get("plan_s"))
         elif kind == "capped":
             self.override = min(self.override, float(info.get("feed_scale", self.override)))
-            self.status(job, "override_capped", override=info.get("feed_scale"), index=info.get("index"),
+            feed, index = self.running()[1], info.get("index")
+            if feed is not None and index is not None:         # as the stream numbers it
+                index += feed.offsets.get(info.get("gen"), 0)
+            self.status(job, "override_capped", override=info.get("feed_scale"), index=index,
                         reason=info.get("reason"))
         else:
             if info.get("traceback"):                  # a bug of the re-timing, not a refusal's reason

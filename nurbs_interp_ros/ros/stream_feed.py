@@ -16,27 +16,9 @@ import time
 
 import numpy as np
 
-__all__ = ["ChunkFeed", "LocalTable"]
+from .renumber import shifted, shifted_problem
 
-
-class LocalTable:
-    """u(s) for global arc lengths s in [s0, s0 + distance] from a table of the curve on
-    [u0, u1] (grown until it is that long, or to the curve's end); ``total_length`` is the global
-    s where it ends, as the stop along the path reads it (``PathStop.fits``)."""
-
-    def __init__(self, curve, u0: float, s0: float, distance: float, du: float):
-        from nurbs_interp_ros.core.arclength import ArcLengthTable
-        u1 = min(1.0, u0 + max(du, 1e-9))
-        while True:
-            table = ArcLengthTable(curve, interval=(u0, u1))
-            if table.total_length >= distance or u1 >= 1.0:
-                break
-            u1 = min(1.0, u0 + 2.0 * (u1 - u0))
-        self.table, self.s0 = table, float(s0)
-        self.total_length = self.s0 + table.total_length
-
-    def u_of_s(self, s) -> np.ndarray:
-        return self.table.u_of_s(np.asarray(s, float) - self.s0)
+__all__ = ["ChunkFeed"]
 
 
 class ChunkFeed:
@@ -60,6 +42,7 @@ class ChunkFeed:
         self._pending = None      # the re-timing asked for, until its first chunk is spliced in
         self._deferred = None     # a re-timing waiting for rows as far ahead as its lead (below)
         self.spliced: dict[int, int] = {}   # generation -> its first curve setpoint index
+        self.offsets: dict[int, int] = {}   # generation -> numbered this much later (_late_resume)
         self.retries = 0          # re-timings asked for again because the first came too late
         # per re-timing spliced in: where its time went [s] from the ask (planning process: in
         # the pipe, core plan, first chunk's IK + checks; back through the pipe to the splice)
@@ -138,7 +121,10 @@ class ChunkFeed:
                 with self._cv:                   # rows and the tail of the current generation only
                     if self._pending is not None and gen == self._pending["gen"]:
                         t_in = time.monotonic()
+                        chunk = self._late_resume(chunk)
                         ask = self._splice(chunk)           # the re-timing asked for: in, or again
+                    elif self.offsets.get(gen):
+                        chunk = shifted(chunk, self.offsets[gen])
                         if ask is None:
                             self._timed(getattr(chunk, "timing", None), t_in, gen)
                     if gen == self._gen:                    # (else planned before a re-timing, or late)
@@ -165,7 +151,7 @@ class ChunkFeed:
                 self._cv.notify_all()
         except REJECTIONS as exc:
             with self._cv:
-                self.problem = exc
+                self.problem = shifted_problem(exc, self.offsets.get(self._gen, 0))
                 self._cv.notify_all()
         except Exception as exc:  # noqa: BLE001 - a bug: the streamer fails the job with it
             with self._cv:
@@ -364,8 +350,22 @@ class ChunkFeed:
 
     def lead(self, scale: float, minimum: int) -> int:
         """Setpoints ahead of the stream to re-time after, for a change to ``scale``: ``minimum``,
-        or more where re-timings of that kind were seen to take longer (1.3 x, at 1 per ms)."""
-        return max(int(minimum), int(1.3e3 * self.latency_s[self._kind(scale)]) + 1)
+        or more where re-timings of that kind were seen to take longer (1.3 x, at 1 per ms); for
+        a job held at rest 2, whatever it takes (a late resume goes in late: _late_resume)."""
+        with self._cv:
+            at_rest = self.held and self._read >= self._ready - 1
+        return 2 if at_rest else max(int(minimum), int(1.3e3 * self.latency_s[self._kind(scale)]) + 1)
+
+    def _late_resume(self, chunk):
+        """(under the lock) The re-timing's first chunk as it goes in: a resume at rest that came
+        after the streamer passed its setpoint goes in after the one read (the held rows are all
+        the same), numbered that much later, as its generation's later chunks (``offsets``)."""
+        p = self._pending
+        if not (self.held and p["i"] >= self._ready - 1 and self._read > p["i"]):
+            return chunk
+        d = self._read - p["i"]
+        self.offsets[p["gen"]], p["i"] = d, self._read
+        return shifted(chunk, d)
 
     @property
     def asked_gen(self) -> int:
@@ -427,6 +427,7 @@ class ChunkFeed:
     def local_table(self, u0: float, s0: float):
         """u(s) over at least the path stop's horizon ahead of (u0, s0) [document units]."""
         du = max(self.last_available_u() - u0, 1e-6)
+        from .stream_hold import LocalTable
         return LocalTable(self.job.curve, u0, s0, self.job.horizon.distance, du)
 
     def path_stop(self, ik, placement, k: int, feed_row, q):
@@ -446,3 +447,4 @@ class ChunkFeed:
             self._cv.notify_all()
         getattr(self.job, "close", lambda: None)()
         self._thread.join(timeout=5.0)
+

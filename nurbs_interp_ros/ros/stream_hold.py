@@ -27,7 +27,7 @@ import numpy as np
 
 from .realtime import PERIOD
 
-__all__ = ["HoldStart", "SetupEstimate", "hold_in_node", "HOLD_LEAD", "HOLD_BATCH"]
+__all__ = ["HoldStart", "LocalTable", "RowTable", "SetupEstimate", "hold_in_node", "HOLD_LEAD", "HOLD_BATCH"]
 
 # The stop starts after the setpoint at least this many periods ahead of what the streamer has
 # read, and 1.5 x the stop's set-up time seen (SetupEstimate: Ruckig, u(s) over the stop from the
@@ -103,6 +103,26 @@ def hold_in_node(feed, ik, robot, robot_cfg, estimate: SetupEstimate | None = No
     except Exception as exc:  # noqa: BLE001 - PlanRejected: a problem; else a bug (its traceback)
         feed.fail(exc)                         # either way the streamer stops the job on its path
     return start
+
+
+class LocalTable:
+    """u(s) for global arc lengths s in [s0, s0 + distance] from a table of the curve on
+    [u0, u1] (grown until it is that long, or to the curve's end); ``total_length`` is the global
+    s where it ends, as the stop along the path reads it (``PathStop.fits``)."""
+
+    def __init__(self, curve, u0: float, s0: float, distance: float, du: float):
+        from nurbs_interp_ros.core.arclength import ArcLengthTable
+        u1 = min(1.0, u0 + max(du, 1e-9))
+        while True:
+            table = ArcLengthTable(curve, interval=(u0, u1))
+            if table.total_length >= distance or u1 >= 1.0:
+                break
+            u1 = min(1.0, u0 + 2.0 * (u1 - u0))
+        self.table, self.s0 = table, float(s0)
+        self.total_length = self.s0 + table.total_length
+
+    def u_of_s(self, s) -> np.ndarray:
+        return self.table.u_of_s(np.asarray(s, float) - self.s0)
 
 
 class RowTable:
