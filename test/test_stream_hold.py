@@ -232,3 +232,33 @@ def test_a_problem_found_in_a_renumbered_generation_names_the_setpoint_as_stream
     assert exc.index == 17 and "setpoint 17" in str(exc) and exc.detail == "1 kind(s) of violation"
     assert exc.joint == "joint2" and exc.value == 30.0 and exc.limit == 15.0
     assert shifted(SimpleNamespace(k0=3, t=np.zeros(2)), 7).k0 == 10
+
+
+def test_a_resume_prepared_while_held_goes_in_after_the_setpoint_read_when_asked(robot, butterfly_doc):
+    """prepare_resume plans the resume from the held rest state while the job holds; its first
+    chunk waits (no row is added while held), a re-preparation at another scale supersedes it,
+    and a resume at the prepared scale goes in right after the setpoint read, with no new
+    request to the planning process; the job ends exactly, every limit kept."""
+    rows, asked = [], []
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        k = read(feed, rows, 0, 1500)
+        wait_rows(feed, 1600)
+        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
+        k = read(feed, rows, k, h.setpoints + 20)
+        real = job.retime
+        job.retime = lambda *a, **kw: (asked.append(a[2]), real(*a, **kw))[1]
+        i_first = feed.prepare_resume(1.0)
+        ready = feed._ready
+        k = read(feed, rows, k, 100)
+        i = feed.prepare_resume(0.5)                          # the override changed while held
+        k = read(feed, rows, k, 200)
+        assert feed._ready == ready and i == i_first == ready and len(asked) == 2
+        gen = asked[-1]
+        assert feed.retime(k + 2, 0.5) == i and len(asked) == 2   # released: no new request
+        wait_spliced(feed)
+        assert feed.spliced[gen] == k and feed.offsets[gen] == k - 1 - i and asked[0] not in feed.spliced
+        read_to_end(feed, rows, k)
+    assert feed.trouble is None, feed.trouble
+    u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
+    assert np.all(v[h.index + h.setpoints - 1:k] == 0.0) and v[k + 5] > 0.0
+    assert np.max(v[k + 400:]) <= 0.5 * butterfly_doc.limits.feedrate * butterfly_doc.length_scale_to_m * (1 + 1e-6)

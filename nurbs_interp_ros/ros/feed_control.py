@@ -79,6 +79,8 @@ class FeedControl:
         self.override = value
         if job is None or self.hold:
             self.log.info(f"feed override {value:g}" + (" (held: applies on resume)" if self.hold else ""))
+            if self.hold and feed is not None and value > 0.0:
+                feed.prepare_resume(value)     # the resume planned ahead at the new value
             return
         self._apply(job, feed, k, value, "override", t_msg)
 
@@ -117,6 +119,8 @@ class FeedControl:
         start = hold_in_node(feed, ik, robot, cfg, self._hold_setup, started)
         if start is None:
             return False
+        if self.override > 0.0:            # the resume, planned while the job holds (ros.stream_resume)
+            feed.prepare_resume(self.override)
         self.status(job, "holding", override=self.override, index=start.index, by="node",
                     stop_setpoints=start.setpoints, lead=start.lead, setup_ms=round(start.setup_s * 1e3, 3),
                     tries=start.tries)
@@ -186,6 +190,11 @@ class FeedControl:
         else:
             if info.get("traceback"):                  # a bug of the re-timing, not a refusal's reason
                 self.log.error(f"job {job!r}: re-timing failed, the plan goes on:\n{info['traceback']}")
+            feed = self.running()[1]
+            if feed is not None and info.get("gen") in feed.prepared_gens and info.get("gen") not in self.pending:
+                self.log.info(f"job {job!r}: the resume prepared while held was refused ({info.get('reason')}); "
+                              "it is planned when asked for")
+                return                                 # (nobody asked for it yet: no status)
             self.status(job, "override_refused", reason=info.get("reason"), index=info.get("index"))
 
     def job_started(self, job: str, stream_job, feed, curve_start: int) -> None:
@@ -193,6 +202,7 @@ class FeedControl:
         planned at another override is re-timed at its first curve setpoint."""
         with self._lock:
             self.pending.clear()
+            self._announce.clear()
             self.reactions = []
         self.hold, self.approach_hold, self.curve_start = False, None, int(curve_start)
         if stream_job is None:

@@ -17,11 +17,12 @@ import time
 import numpy as np
 
 from .renumber import shifted, shifted_problem
+from .stream_resume import HeldResume
 
 __all__ = ["ChunkFeed"]
 
 
-class ChunkFeed:
+class ChunkFeed(HeldResume):
     """See the module docstring; ``start``: the stream index of the curve's first setpoint."""
 
     # Re-timing latencies [s] (request -> first re-timed chunk here) per kind, no faster than the
@@ -43,6 +44,7 @@ class ChunkFeed:
         self._deferred = None     # a re-timing waiting for rows as far ahead as its lead (below)
         self.spliced: dict[int, int] = {}   # generation -> its first curve setpoint index
         self.offsets: dict[int, int] = {}   # generation -> numbered this much later (_late_resume)
+        self.prepared_gens: set[int] = set()  # generations of resumes prepared while held
         self.retries = 0          # re-timings asked for again because the first came too late
         # per re-timing spliced in: where its time went [s] from the ask (planning process: in
         # the pipe, core plan, first chunk's IK + checks; back through the pipe to the splice)
@@ -120,13 +122,15 @@ class ChunkFeed:
                 ask, out = None, None
                 with self._cv:                   # rows and the tail of the current generation only
                     if self._pending is not None and gen == self._pending["gen"]:
-                        t_in = time.monotonic()
+                        if not self._wait_prepared(self._pending):
+                            continue                        # a prepared resume superseded
+                        t_in, prepared = time.monotonic(), "prepared" in self._pending
                         chunk = self._late_resume(chunk)
                         ask = self._splice(chunk)           # the re-timing asked for: in, or again
+                        if ask is None and not prepared:    # (a prepared one: asked long before)
+                            self._timed(getattr(chunk, "timing", None), t_in, gen)
                     elif self.offsets.get(gen):
                         chunk = shifted(chunk, self.offsets[gen])
-                        if ask is None:
-                            self._timed(getattr(chunk, "timing", None), t_in, gen)
                     if gen == self._gen:                    # (else planned before a re-timing, or late)
                         out = [] if self._tail is None else [self._tail_row(self._tail, chunk.q[0])]
                         rows, self._tail = self._rows_of(chunk)
@@ -226,6 +230,8 @@ class ChunkFeed:
             if self.trouble or self._closed:
                 return None                            # (a pending re-timing is superseded)
             self._deferred = None                      # (a deferred one is superseded too)
+            if (r := self._release_prepared(float(feed_scale))) is not None:
+                return r                               # the resume prepared while held: at once
             if i <= self._read:
                 return None
             elif self.done and not self.held:          # the plan is complete: within its rows
@@ -355,17 +361,6 @@ class ChunkFeed:
         with self._cv:
             at_rest = self.held and self._read >= self._ready - 1
         return 2 if at_rest else max(int(minimum), int(1.3e3 * self.latency_s[self._kind(scale)]) + 1)
-
-    def _late_resume(self, chunk):
-        """(under the lock) The re-timing's first chunk as it goes in: a resume at rest that came
-        after the streamer passed its setpoint goes in after the one read (the held rows are all
-        the same), numbered that much later, as its generation's later chunks (``offsets``)."""
-        p = self._pending
-        if not (self.held and p["i"] >= self._ready - 1 and self._read > p["i"]):
-            return chunk
-        d = self._read - p["i"]
-        self.offsets[p["gen"]], p["i"] = d, self._read
-        return shifted(chunk, d)
 
     @property
     def asked_gen(self) -> int:
