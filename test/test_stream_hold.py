@@ -262,3 +262,56 @@ def test_a_resume_prepared_while_held_goes_in_after_the_setpoint_read_when_asked
     u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
     assert np.all(v[h.index + h.setpoints - 1:k] == 0.0) and v[k + 5] > 0.0
     assert np.max(v[k + 400:]) <= 0.5 * butterfly_doc.limits.feedrate * butterfly_doc.length_scale_to_m * (1 + 1e-6)
+
+
+def test_through_the_planning_process_a_prepared_resume_plans_one_chunk_until_it_is_released(robot, butterfly_doc):
+    """A prepared resume costs the planning process one chunk while the job holds (it waits for
+    the release after it; planning on would run through the whole curve on credit the node
+    returns at once); a re-preparation at another scale replaces it; a resume asked at a
+    setpoint the streamer has passed while at rest is taken at the next one, not refused."""
+    arrived, lock, rows = [], threading.Lock(), []
+
+    def count_chunks(job):
+        real = job._chunk
+
+        def counted(d):
+            with lock:
+                arrived.append((time.monotonic(), d.get("gen")))
+            return real(d)
+        job._chunk = counted
+    with remote_feed(butterfly_doc, CFG, count_chunks) as (job, feed):
+        k = read(feed, rows, 0, 700)
+        wait_rows(feed, 800)
+        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
+        k = read(feed, rows, k, h.setpoints + 20)
+        t0 = time.monotonic()
+        feed.prepare_resume(1.0)
+        assert feed.prepare_resume(1.0) == feed._ready and len(feed.prepared_gens) == 1   # (no second ask)
+        time.sleep(0.4)
+        feed.prepare_resume(0.5)
+        time.sleep(0.4)
+        with lock:
+            after = [g for t, g in arrived if t > t0]
+        g1, g2 = sorted(feed.prepared_gens)
+        assert after.count(g1) <= 1 and after.count(g2) == 1, after       # one chunk each, then waits
+        assert feed.retime(feed.start + k - 3, 0.5) == feed._pending["i"]  # released (a passed index)
+        wait_spliced(feed)
+        assert feed.spliced[g2] == k and g1 not in feed.spliced
+        read_to_end(feed, rows, k)
+    assert feed.trouble is None, feed.trouble
+    u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
+    assert np.max(v[k + 400:]) <= 0.5 * butterfly_doc.limits.feedrate * butterfly_doc.length_scale_to_m * (1 + 1e-6)
+
+
+def test_a_resume_at_rest_asked_at_a_setpoint_already_passed_is_taken_at_the_next(robot, butterfly_doc):
+    rows = []
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        k = read(feed, rows, 0, 1500)
+        wait_rows(feed, 1600)
+        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
+        k = read(feed, rows, k, h.setpoints + 50)
+        assert feed.retime(k - 3, 1.0) == k              # (the streamer read k - 1 meanwhile)
+        wait_spliced(feed)
+        read_to_end(feed, rows, k)
+    assert feed.trouble is None, feed.trouble
+    check_rows(butterfly_doc, robot, rows, [1.0])

@@ -208,12 +208,13 @@ class StreamJob:
                          f"({self._history[0].k0}..{self._history[-1].k0 + len(self._history[-1]) - 1})")
 
     def retime(self, i: int, feed_scale: float, gen: int | None = None, state: tuple | None = None,
-               before: tuple | None = None, ik: PenIk | None = None) -> dict:
+               before: tuple | None = None, ik: PenIk | None = None, prepared: bool = False) -> dict:
         """Plan the motion again after setpoint ``i`` (handed on already; for a held job any
         index from the hold's end on: it waits there) with cap feed_scale x the feedrate.
         Chunks from i + 1 carry generation ``gen`` (default: one more). ``state`` (u, s, v, a, j
         in document units) and ``before`` (the joints at i - 1 and i) as the consumer has them
-        (default: from the chunks handed on). Returns the state."""
+        (default: from the chunks handed on); ``prepared`` (a resume planned while held, handed on
+        later): its first chunk is a whole one. Returns the state."""
         from ..core.path_state import PathState, check_feed_scale
         scale = check_feed_scale(feed_scale)
         with self._cv:
@@ -235,7 +236,8 @@ class StreamJob:
                 state = PathState(k=i, u=u, s=s, v=max(v, 0.0), a=a, j=j)
                 before = (self._sample(i - 1)[1] if i > self._history[0].k0 else q, q)
             planner = plan_lookahead(self.doc, self.planner_cfg, LookaheadConfig(
-                chunk_samples=CHUNK, first_chunk_samples=RETIME_FIRST_CHUNK, keep_records=False),
+                chunk_samples=CHUNK, first_chunk_samples=CHUNK if prepared else RETIME_FIRST_CHUNK,
+                keep_records=False),
                 start=state, feed_scale=scale, pieces=self.pieces)
             old = self.stream
             lim = self.doc.limits

@@ -182,9 +182,10 @@ class FeedControl:
                         index=info.get("index"), u=info.get("u"), plan_s=info.get("plan_s"))
         elif kind == "capped":
             self.override = min(self.override, float(info.get("feed_scale", self.override)))
-            feed, index = self.running()[1], info.get("index")
+            feed, index, gen = self.running()[1], info.get("index"), info.get("gen")
             if feed is not None and index is not None:         # as the stream numbers it
-                index += feed.offsets.get(info.get("gen"), 0)
+                index = None if gen in feed.prepared_gens and gen not in feed.spliced else (
+                    index + feed.offsets.get(gen, 0))          # (a prepared resume: not streamed yet)
             self.status(job, "override_capped", override=info.get("feed_scale"), index=index,
                         reason=info.get("reason"))
         else:

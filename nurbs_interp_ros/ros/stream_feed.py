@@ -232,6 +232,8 @@ class ChunkFeed(HeldResume):
             self._deferred = None                      # (a deferred one is superseded too)
             if (r := self._release_prepared(float(feed_scale))) is not None:
                 return r                               # the resume prepared while held: at once
+            if self.held and self._read >= self._ready - 1:
+                i = max(i, self._read + 1)             # at rest: any setpoint ahead will do
             if i <= self._read:
                 return None
             elif self.done and not self.held:          # the plan is complete: within its rows
@@ -398,7 +400,8 @@ class ChunkFeed(HeldResume):
             self.spliced[p["gen"]] = i + 1
             self._pending = None
             seen, old = time.monotonic() - p["t"], self.latency_s[p["kind"]]
-            self.latency_s[p["kind"]] = seen if old is None else max(seen, 0.7 * old + 0.3 * seen)
+            if "prepared" not in p:                    # (a prepared one came long before)
+                self.latency_s[p["kind"]] = seen if old is None else max(seen, 0.7 * old + 0.3 * seen)
             return None
         # too late: again, further ahead - 1.5 x what this one took (1 setpoint per ms), at least
         # twice as far; the next re-timings of this kind ask that far ahead too (lead)

@@ -29,10 +29,13 @@ class HeldResume:
         with self._cv:
             if not self.held or self.trouble or self._closed:
                 return None
+            p = self._pending
+            if p is not None and p.get("prepared") and p["scale"] == float(scale):
+                return p["i"]                          # prepared already at that scale
             ask = self._ask(self._ready, float(scale), 0)
             self._pending["prepared"] = True
             self.prepared_gens.add(ask[2])
-        self.job.retime(*ask)
+        self.job.retime(*ask, prepared=True)
         return ask[0]
 
     def _release_prepared(self, scale: float) -> int | None:
@@ -44,6 +47,7 @@ class HeldResume:
             return None
         p["prepared"], p["t"] = False, time.monotonic()
         self._cv.notify_all()
+        getattr(self.job, "release", lambda gen: None)(p["gen"])   # the process plans on
         return p["i"]
 
     def _wait_prepared(self, p: dict) -> bool:

@@ -131,6 +131,7 @@ class _Inbox:
 
     def __init__(self, conn, n: int, credit: int):
         self.conn, self.n, self.credit, self.kept = conn, n, credit, None
+        self.released: set[int] = set()              # prepared resumes the node let go on
 
     def __call__(self) -> None:
         while self.kept is None and self.conn.poll():
@@ -139,6 +140,9 @@ class _Inbox:
                 continue                             # for a job that has ended
             if msg[0] == "credit":
                 self.credit += msg[2]
+                continue
+            if msg[0] == "release":
+                self.released.add(msg[2])
                 continue
             self.kept = msg
         if self.kept is not None:
@@ -151,8 +155,10 @@ class _Inbox:
 
 def _serve_chunks(conn, n, job, credit: int, ik):
     """Send the job's chunks as the node takes them; re-time it when asked (feed override, hold,
-    resume: ("retime", n, index, feed_scale, gen, state, before, sent_monotonic); a hold the
-    node makes itself: ("pause", n, gen)); while held, wait for the resume. A re-timing,
+    resume: ("retime", n, index, feed_scale, gen, state, before, sent_monotonic, prepared); a hold
+    the node makes itself: ("pause", n, gen)); while held, wait for the resume. A prepared resume
+    (planned while the node holds) stops after its first chunk until ("release", n, gen); one
+    that cannot be planned leaves the job paused. A re-timing,
     stop or next job arriving during the IK of a chunk interrupts it at once (_Inbox); if it then
     does not re-time the job (a refused re-timing), the plan continues from the last setpoint
     handed on, at the same feed scale and generation."""
@@ -160,8 +166,11 @@ def _serve_chunks(conn, n, job, credit: int, ik):
     from nurbs_interp_ros.core.plan import PlanningError
     from nurbs_interp_ros.core.scurve import InfeasibleProfile
     chunk, done_sent, broken, asked, timing = None, False, False, None, None
+    gate = None                                      # a prepared resume's gen, waiting for release
     while True:
-        if chunk is None and inbox.kept is None:
+        if gate is not None and gate in inbox.released:
+            gate = None
+        if chunk is None and inbox.kept is None and gate is None:
             if broken:                               # interrupted by what did not re-time it:
                 if not job.held:                     # continue as it was (held or paused: stay so)
                     job.continue_at(job.feed_scale, ik)
@@ -177,6 +186,8 @@ def _serve_chunks(conn, n, job, credit: int, ik):
                 # the re-timing asked for could not be planned: refused, the plan goes on as it was
                 # (a ValueError is a bug of the re-timing: its traceback goes with the refusal)
                 job.undo_retime()
+                if asked[2]:                         # a prepared resume: the job stays paused
+                    job.pause(job.gen)
                 conn.send((n, "retime_refused", {
                     "gen": asked[1], "index": asked[0], "reason": f"{type(exc).__name__}: {exc}",
                     **({"traceback": traceback.format_exc()} if isinstance(exc, ValueError) else {})}))
@@ -184,8 +195,9 @@ def _serve_chunks(conn, n, job, credit: int, ik):
                 continue
             finally:
                 job.stream.interrupt = None
-            if chunk is not None:
-                asked = None                         # the re-timing's first chunk is planned
+            if chunk is not None and asked is not None:   # the re-timing's first chunk is planned
+                gate = asked[1] if asked[2] else None  # (a prepared one waits after it)
+                asked = None
             if chunk is None and not broken and not job.held and not done_sent:
                 conn.send((n, "done", job.done_status()))   # a re-timing may still come: wait
                 done_sent = True
@@ -203,21 +215,24 @@ def _serve_chunks(conn, n, job, credit: int, ik):
                 return None
             if msg[0] == "credit":
                 inbox.credit += msg[2]
+            elif msg[0] == "release":
+                inbox.released.add(msg[2])
             elif msg[0] == "pause":                  # the node holds the job itself: plan no more
                 job.pause(msg[2])
-                chunk, broken, asked, timing = None, False, None, None
+                chunk, broken, asked, timing, gate = None, False, None, None, None
             elif msg[0] == "retime":
-                _, _, i, scale, gen, state, before, t_sent = msg
+                _, _, i, scale, gen, state, before, t_sent, prepared = msg
                 t0 = time.perf_counter()
                 # where a re-timing's time goes, monotonic clock (one per machine) [s]: sent by
                 # the node, read here, planned (core), first chunk out (IK + checks + release)
                 timing = {"gen": gen, "sent": t_sent, "read": time.monotonic()}
                 try:
-                    info = job.retime(i, min(float(scale), job.cap), gen, state, before, ik=ik)
+                    info = job.retime(i, min(float(scale), job.cap), gen, state, before, ik=ik,
+                                      prepared=prepared)
                 except ValueError as exc:
                     conn.send((n, "retime_refused", {"gen": gen, "index": i, "reason": str(exc)}))
                     continue
-                chunk, done_sent, broken, asked = None, False, False, (i, gen)
+                chunk, done_sent, broken, asked, gate = None, False, False, (i, gen, prepared), None
                 info.update(requested=float(scale), plan_s=round(time.perf_counter() - t0, 6))
                 timing["planned"] = time.monotonic()
                 conn.send((n, "retimed", info))

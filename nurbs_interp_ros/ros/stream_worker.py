@@ -250,12 +250,18 @@ class RemoteStreamJob:
             else:
                 raise RuntimeError(f"windowed planner process failed:\n{msg[1]}")
 
-    def retime(self, i: int, feed_scale: float, gen: int, state: tuple, before: tuple) -> None:
+    def retime(self, i: int, feed_scale: float, gen: int, state: tuple, before: tuple,
+               prepared: bool = False) -> None:
         """Ask the planning process to plan the rest again after curve setpoint ``i`` from
         ``state`` (u, s, v, a, j) with the joints ``before`` (at i - 1 and i), see
-        robot.stream_job.StreamJob.retime; its chunks carry ``gen``."""
+        robot.stream_job.StreamJob.retime; its chunks carry ``gen``. ``prepared``: a resume
+        planned while held - the process plans its first chunk and waits for :meth:`release`."""
         self._server.send(("retime", self.number, int(i), float(feed_scale), int(gen), tuple(state),
-                           tuple(before), time.monotonic()))
+                           tuple(before), time.monotonic(), bool(prepared)))
+
+    def release(self, gen: int) -> None:
+        """The prepared resume ``gen`` goes on: the planning process plans the rest of it."""
+        self._server.send(("release", self.number, int(gen)))
 
     def pause(self, gen: int) -> None:
         """Tell the planning process the node holds the job itself (robot.stream_job.StreamJob.pause)."""
