@@ -35,6 +35,31 @@ def ruckig_stop(s0, v0, a0, lim, minimum_duration=None):
     return traj.duration, traj.at_time(traj.duration)[0][0] - s0
 
 
+def hold_at(feed, rows, robot, k_hold: int):
+    """Read rows 0 .. k_hold - 1 into ``rows`` (100 more planned), then hold in the node: (k, HoldStart)."""
+    k = read(feed, rows, 0, k_hold)
+    wait_rows(feed, k_hold + 100)
+    h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
+    assert h is not None
+    return k, h
+
+
+def chunk_counter():
+    """(prepare, arrived, lock) for remote_feed: ``arrived`` gets (monotonic time, generation) of
+    every chunk the planning process sends."""
+    arrived, lock = [], threading.Lock()
+
+    def prepare(job):
+        real = job._chunk
+
+        def counted(d):
+            with lock:
+                arrived.append((time.monotonic(), d.get("gen")))
+            return real(d)
+        job._chunk = counted
+    return prepare, arrived, lock
+
+
 def read(feed, rows, k, n):
     for i in range(k, k + n):
         rows.append(feed.get(i))
@@ -109,26 +134,15 @@ def test_a_problem_in_the_holds_own_rows_fails_the_job_with_where_it_lies(robot,
 def test_through_the_planning_process_the_pause_ends_its_planning_and_the_resume_the_job(robot, butterfly_doc):
     """With the planning process (ros.stream_worker): after the hold's 'pause' at most the chunks
     already in flight (its credit) arrive; the resume from the held state plans on to the end."""
-    arrived, lock, rows = [], threading.Lock(), []
-
-    def count_chunks(job):
-        real = job._chunk
-
-        def counted(d):
-            with lock:
-                arrived.append(time.monotonic())
-            return real(d)
-        job._chunk = counted
+    count_chunks, arrived, lock = chunk_counter()
+    rows = []
     with remote_feed(butterfly_doc, CFG, count_chunks) as (job, feed):
-        k = read(feed, rows, 0, 700)
-        wait_rows(feed, 800)
-        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
-        assert h is not None
+        k, h = hold_at(feed, rows, robot, 700)
         t_pause = time.monotonic()
         k = read(feed, rows, k, h.setpoints + 300)
         time.sleep(0.5)                          # the whole butterfly would be planned by now
         with lock:
-            after = sum(t > t_pause for t in arrived)
+            after = sum(t > t_pause for t, _ in arrived)
         assert after <= 3, after                 # credit: 3 chunks ahead of the node
         assert feed.held and feed.retime(k + 20, 1.0) == k + 20
         wait_spliced(feed)
@@ -202,9 +216,7 @@ def test_a_resume_at_rest_that_comes_late_goes_in_after_the_setpoint_read_not_as
     exact end."""
     rows, held_back = [], []
     with job_feed(robot, butterfly_doc) as (job, feed):
-        k = read(feed, rows, 0, 1500)
-        wait_rows(feed, 1600)
-        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
+        k, h = hold_at(feed, rows, robot, 1500)
         k = read(feed, rows, k, h.setpoints + 100)
         assert feed.lead(1.0, 20) == 2                       # at rest: any setpoint will do
         real = job.retime
@@ -241,9 +253,7 @@ def test_a_resume_prepared_while_held_goes_in_after_the_setpoint_read_when_asked
     request to the planning process; the job ends exactly, every limit kept."""
     rows, asked = [], []
     with job_feed(robot, butterfly_doc) as (job, feed):
-        k = read(feed, rows, 0, 1500)
-        wait_rows(feed, 1600)
-        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
+        k, h = hold_at(feed, rows, robot, 1500)
         k = read(feed, rows, k, h.setpoints + 20)
         real = job.retime
         job.retime = lambda *a, **kw: (asked.append(a[2]), real(*a, **kw))[1]
@@ -269,20 +279,10 @@ def test_through_the_planning_process_a_prepared_resume_plans_one_chunk_until_it
     the release after it; planning on would run through the whole curve on credit the node
     returns at once); a re-preparation at another scale replaces it; a resume asked at a
     setpoint the streamer has passed while at rest is taken at the next one, not refused."""
-    arrived, lock, rows = [], threading.Lock(), []
-
-    def count_chunks(job):
-        real = job._chunk
-
-        def counted(d):
-            with lock:
-                arrived.append((time.monotonic(), d.get("gen")))
-            return real(d)
-        job._chunk = counted
+    count_chunks, arrived, lock = chunk_counter()
+    rows = []
     with remote_feed(butterfly_doc, CFG, count_chunks) as (job, feed):
-        k = read(feed, rows, 0, 700)
-        wait_rows(feed, 800)
-        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
+        k, h = hold_at(feed, rows, robot, 700)
         k = read(feed, rows, k, h.setpoints + 20)
         t0 = time.monotonic()
         feed.prepare_resume(1.0)
@@ -306,9 +306,7 @@ def test_through_the_planning_process_a_prepared_resume_plans_one_chunk_until_it
 def test_a_resume_at_rest_asked_at_a_setpoint_already_passed_is_taken_at_the_next(robot, butterfly_doc):
     rows = []
     with job_feed(robot, butterfly_doc) as (job, feed):
-        k = read(feed, rows, 0, 1500)
-        wait_rows(feed, 1600)
-        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
+        k, h = hold_at(feed, rows, robot, 1500)
         k = read(feed, rows, k, h.setpoints + 50)
         assert feed.retime(k - 3, 1.0) == k              # (the streamer read k - 1 meanwhile)
         wait_spliced(feed)
