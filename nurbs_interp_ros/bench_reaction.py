@@ -18,8 +18,8 @@ without DDS. At fixed curve setpoints of the butterfly a re-timing is asked for 
 
 The hold (feed scale 0) is made as planner_node makes it (``by`` node: ros.stream_hold, in a
 thread of its own as the node's executor runs it, while the reader reads): ``plan_ms`` is then
-its stop's set-up, ``rows_ms`` the time to its first rows; the resume after it goes through the
-planning process (``by`` process) as every other change.
+its stop's set-up, ``rows_ms`` the time to its first rows; then the resume is prepared while
+held (ros.stream_resume), and the resume after it releases it (``by`` process: planned there).
 """
 from __future__ import annotations
 
@@ -39,13 +39,18 @@ def _first_of(feed, gen: int):
     return feed.spliced[min(later)] if later else None
 
 
-def _hold(feed, waiting, tools) -> None:
-    """The hold as planner_node's executor makes it (a thread beside the reader)."""
+def _hold(feed, waiting, tools, resume_scale: float) -> None:
+    """The hold as planner_node's executor makes it (a thread beside the reader), then the resume
+    prepared while held (as FeedControl does)."""
     from .ros.stream_hold import hold_in_node
 
     def started(st):
         waiting.update(gen=st.gen, index=st.index - 1, setup_ms=1e3 * st.setup_s, tries=st.tries)
-    threading.Thread(target=hold_in_node, args=(feed, *tools, started), daemon=True).start()
+
+    def run():
+        if hold_in_node(feed, *tools, started) is not None:
+            feed.prepare_resume(resume_scale)
+    threading.Thread(target=run, daemon=True).start()
 
 
 def _run(doc, planner_cfg, robot_cfg, tools) -> list[dict]:
@@ -71,7 +76,7 @@ def _run(doc, planner_cfg, robot_cfg, tools) -> list[dict]:
                 if scale == 0.0:                 # a hold: made in the node (by a thread of its own)
                     waiting = {"scale": 0.0, "index": None, "t": t_req, "gen": None, "by": "node",
                                "n_events": len(events), "rows": None}
-                    _hold(feed, waiting, tools)
+                    _hold(feed, waiting, tools, todo[0][1] if todo else 1.0)
                 elif (i := feed.retime(k + feed.lead(scale, REACTION), scale)) is not None:   # as FeedControl asks
                     waiting = {"scale": scale, "index": i, "t": t_req, "gen": feed.asked_gen, "by": "process",
                                "n_events": len(events), "rows": None}
