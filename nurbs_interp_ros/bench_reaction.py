@@ -96,7 +96,8 @@ def _run(doc, planner_cfg, robot_cfg, tools) -> list[dict]:
                              "reply_ms": 1e3 * (ev[0][0] - w["t"]) if ev and not node else float("nan"),
                              "plan_ms": w["setup_ms"] if node else 1e3 * ev[0][2].get("plan_s", float("nan")) if ev else float("nan"),
                              "rows_ms": 1e3 * (w["rows"] - w["t"]),
-                             **_stages({} if node or not feed.retime_timings else feed.retime_timings[-1]),
+                             **_stages({} if node or w["gen"] in feed.prepared_gens or not feed.retime_timings
+                                       else feed.retime_timings[-1]),   # (a prepared resume: planned before)
                              "reaction_ms": 1e3 * (t - w["t"])})
                 waiting = None
             k += 1
