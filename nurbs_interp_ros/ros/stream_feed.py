@@ -255,7 +255,7 @@ class ChunkFeed(HeldResume):
     # -- a feed hold made in the node (ros.stream_hold) ------------------------------------------
     def peek(self, lead: int):
         """For a stop after curve setpoint i - 1, ``lead`` ahead of the last one read: (i, generation,
-        (q, feed row) of i - 1, q of i - 2, the feed blocks [(k0, rows)], done); None if held, in
+        (q, feed row) of i - 1, q of i - 2, the feed blocks [(k0, rows)]); None if held, in
         trouble, the rows end before i, or the complete plan within a stop's horizon of it."""
         with self._cv:
             i = self._read + 1 + max(int(lead), 1)
@@ -264,7 +264,7 @@ class ChunkFeed(HeldResume):
                 return None
             q1, _, _, f1 = self._row(i - 1)
             return (i, self._gen, (q1.copy(), f1.copy()), self._row(i - 2)[0].copy(),
-                    [(r[0], r[4]) for r in self._rows], self.done)
+                    [(r[0], r[4]) for r in self._rows])
 
     def take_over(self, i: int, gen_seen: int) -> int | None:
         """From curve setpoint i on, the node's own rows (:meth:`append_rows`): the rows after i - 1,
@@ -428,14 +428,16 @@ class ChunkFeed(HeldResume):
         from .stream_hold import LocalTable
         return LocalTable(self.job.curve, u0, s0, self.job.horizon.distance, du)
 
-    def path_stop(self, ik, placement, k: int, feed_row, q):
+    def path_stop(self, ik, placement, k: int, feed_row, q, table=None):
         """The jerk-limited stop along the path from the last published setpoint (its feed row,
-        None right after the approach: at rest at the curve's start), or None if it does not fit."""
+        None right after the approach: at rest at the curve's start), or None if it does not fit
+        in ``table`` (u(s); default: ``local_table`` there)."""
         from .setpoints import PathStop
         sc = self.job.scale
         u0, s0, v0, a0 = (0.0, 0.0, 0.0, 0.0) if feed_row is None else (
             float(feed_row[0]), float(feed_row[1]) / sc, float(feed_row[2]) / sc, float(feed_row[3]) / sc)
-        stop = PathStop(self.job, self.local_table(u0, s0), ik, placement, k, s0, v0, a0, q)
+        table = self.local_table(u0, s0) if table is None else table
+        stop = PathStop(self.job, table, ik, placement, k, s0, v0, a0, q)
         return stop if stop.fits() else None
 
     def close(self) -> None:
@@ -445,4 +447,3 @@ class ChunkFeed(HeldResume):
             self._cv.notify_all()
         getattr(self.job, "close", lambda: None)()
         self._thread.join(timeout=5.0)
-

@@ -82,7 +82,7 @@ def hold_in_node(feed, ik, robot, robot_cfg, estimate: SetupEstimate | None = No
         seen = feed.peek(lead)
         if seen is None:
             return None
-        i0, gen_seen, (q1, f1), q2, blocks, _ = seen
+        i0, gen_seen, (q1, f1), q2, blocks = seen
         stop = _stop(feed, ik, robot_cfg.placement, i0, f1, q1, blocks)
         took = time.perf_counter() - t0
         estimate.seen(took)
@@ -146,15 +146,10 @@ def _stop(feed, ik, placement, i0: int, f1, q1, blocks):
     """The PathStop from curve setpoint i0 - 1 (feed row ``f1``, joints ``q1``) through u(s) on
     the feed's rows (:class:`RowTable`), or on a table of the curve (ChunkFeed.path_stop) where
     it would end beyond them; None if it passes the curve's end."""
-    from .setpoints import PathStop
-    sc = feed.job.scale
     rows = np.concatenate([f[max(i0 - 1 - k0, 0):] for k0, f in blocks if k0 + len(f) >= i0])
-    table = RowTable(feed.job.curve, rows[:, 0], rows[:, 1] / sc)
-    stop = PathStop(feed.job, table, ik, placement, feed.start + i0, float(f1[1]) / sc,
-                    float(f1[2]) / sc, float(f1[3]) / sc, q1)
-    if stop.fits():                            # (u(s) is made only for a stop that fits)
-        return stop
-    return feed.path_stop(ik, placement, feed.start + i0, f1, q1)
+    table = RowTable(feed.job.curve, rows[:, 0], rows[:, 1] / feed.job.scale)
+    stop = feed.path_stop(ik, placement, feed.start + i0, f1, q1, table)   # (u(s) only if it fits)
+    return stop if stop is not None else feed.path_stop(ik, placement, feed.start + i0, f1, q1)
 
 
 def _hand_on(feed, stop, i0: int, before: tuple, robot, limits, first_out) -> None:
