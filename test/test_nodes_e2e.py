@@ -47,12 +47,15 @@ class Collector:
         rclpy.init(args=[], domain_id=domain_id)
         self.node = rclpy.node.Node("e2e_collector", namespace=namespace)
         qos = rclpy.qos.QoSProfile(depth=1000)
+        # the 1 kHz topics: 10 s of them (a test process stalled for over 1 s lost 290 feed rows
+        # of a cancelled job behind a 1000-deep reader; faultrig's recorder holds 10 s too)
+        fast = rclpy.qos.QoSProfile(depth=10_000)
         self.lock = threading.Lock()
         self.status, self.setpoints, self.feed, self.drive = [], [], [], {}
         n = self.node
         n.create_subscription(ros.std_msgs.msg.String, "planner_status", self._on_status, qos)
-        n.create_subscription(ros.sensor_msgs.msg.JointState, "joint_setpoints", self._on_sp, qos)
-        n.create_subscription(ros.std_msgs.msg.Float64MultiArray, "feed", self._on_feed, qos)
+        n.create_subscription(ros.sensor_msgs.msg.JointState, "joint_setpoints", self._on_sp, fast)
+        n.create_subscription(ros.std_msgs.msg.Float64MultiArray, "feed", self._on_feed, fast)
         n.create_subscription(ros.std_msgs.msg.String, "drive_status",
                               lambda m: self.drive.update(json.loads(m.data)), 10)
         self.pub_curve = n.create_publisher(ros.std_msgs.msg.String, "nurbs_curve", 10)
@@ -87,6 +90,21 @@ class Collector:
         m = self.ros.std_msgs.msg.String()
         m.data = text
         topic_pub.publish(m)
+
+    def wait_published(self, k0, f0, published, timeout=10.0):
+        """Until this node has every setpoint and feed row the planner says it published for the
+        job (the terminal status's ``published``; other topics, no order) since mark() gave
+        (_, k0, f0)."""
+        want_k, want_f = int(published["joint_setpoints"]), int(published["feed"])
+        end = time.time() + timeout
+        while time.time() < end:
+            with self.lock:
+                got_k, got_f = len(self.setpoints) - k0, len(self.feed) - f0
+            if got_k >= want_k and got_f >= want_f:
+                assert (got_k, got_f) == (want_k, want_f), (got_k, got_f, published)
+                return
+            time.sleep(0.01)
+        raise AssertionError(f"received {got_k} setpoints / {got_f} feed rows of {published}")
 
     def wait_status(self, job, states, start=0, timeout=60.0):
         end = time.time() + timeout
@@ -256,7 +274,7 @@ def check_cancel_mid_curve(col, job_id="bf-cancel"):
         lim.max_jerk * scale
     text = json.loads(BUTTERFLY.read_text())
     text["id"] = job_id
-    s0, _, f0 = col.mark()
+    s0, k0, f0 = col.mark()
     col.send(col.pub_curve, json.dumps(text))
     started = col.wait_status(job_id, ("started",), s0, 60)
     end = time.time() + 30
@@ -268,8 +286,8 @@ def check_cancel_mid_curve(col, job_id="bf-cancel"):
         time.sleep(0.01)
     col.send(col.pub_cancel, "")
     fin = col.wait_status(job_id, TERMINAL, s0, 30)
-    time.sleep(0.3)
     assert fin["state"] == "cancelled", fin
+    col.wait_published(k0, f0, fin["published"])          # every row it streamed, none lost
     with col.lock:
         feed = np.array(col.feed[f0:])
     u, s, v, a, j = feed.T

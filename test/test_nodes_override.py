@@ -102,21 +102,6 @@ def start(col, job):
     return s0, k0, f0
 
 
-def received(col, k0, f0, published, timeout=10.0):
-    """Until this test's subscriptions have every setpoint and feed row the planner says it
-    published for the job (the terminal status's ``published``; other topics, no order)."""
-    want_k, want_f = int(published["joint_setpoints"]), int(published["feed"])
-    end = time.time() + timeout
-    while time.time() < end:
-        with col.lock:
-            got_k, got_f = len(col.setpoints) - k0, len(col.feed) - f0
-        if got_k >= want_k and got_f >= want_f:
-            assert (got_k, got_f) == (want_k, want_f), (got_k, got_f, published)
-            return
-        time.sleep(0.01)
-    raise AssertionError(f"received {got_k} setpoints / {got_f} feed rows of {published}")
-
-
 def finish(col, job, s0, k0, f0, caps=1.0, state="done"):
     from nurbs_interp_ros.config import load_document
     from nurbs_interp_ros.robot.config import load_robot_config
@@ -124,7 +109,7 @@ def finish(col, job, s0, k0, f0, caps=1.0, state="done"):
     from nurbs_interp_ros.robot.model import RobotModel
     end = col.wait_status(job, TERMINAL, s0, 90)
     assert end["state"] == state, end
-    received(col, k0, f0, end["published"])
+    col.wait_published(k0, f0, end["published"])
     with col.lock:
         feed = np.array(col.feed[f0:])
         sps = [q for _, q in col.setpoints[k0:]]
