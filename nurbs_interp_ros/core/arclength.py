@@ -199,14 +199,16 @@ class ArcLengthTable:
         return np.where(s <= 0.0, self.breaks[0], u)
 
 
-def u_of_s_near(curve: NurbsCurve, u_a, s_a, s, abs_tol: float) -> np.ndarray:
+def u_of_s_near(curve: NurbsCurve, u_a, s_a, s, abs_tol: float, guess=None) -> np.ndarray:
     """u where the arc length is s, from a nearby known point (u_a, s_a = s(u_a)) at or before
     each s (elementwise, e.g. the samples of a motion just planned): Newton on
     s_a + integral of |C'| from u_a to u = s, the first residual by the GL_ORDER rule over
     [u_a, first guess], each step's by the STEP_GL_ORDER one, until |residual| <= abs_tol; u
-    stays within [0, 1]. No table: for points within a short distance of their u_a."""
+    stays within [0, 1]. No table: for points within a short distance of their u_a. ``guess``:
+    the first u (default: a step along the tangent at u_a)."""
     u_a, s_a, s = (np.atleast_1d(np.asarray(x, dtype=float)) for x in (u_a, s_a, s))
-    u = np.clip(u_a + (s - s_a) / curve.speed(u_a, extrapolate=True), 0.0, 1.0)
+    u = np.clip(u_a + (s - s_a) / curve.speed(u_a, extrapolate=True) if guess is None
+                else np.asarray(guess, dtype=float), 0.0, 1.0)
     f = s_a + _gauss_legendre(curve, u_a, u) - s
     for _ in range(INVERSE_MAX_ITER):
         if np.all(np.abs(f) <= abs_tol):

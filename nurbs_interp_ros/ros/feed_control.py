@@ -42,6 +42,8 @@ class FeedControl:
             raise ValueError(f"override.max: must be a finite number >= 0, got {maximum!r}")
         self.status, self.running, self.maximum, self.log = status, running, float(maximum), log
         self.tools, self._hold_ik = tools, None   # () -> (PenIk, RobotModel, RobotConfig): a hold in the node
+        self._bridge = None                       # the thread of the latest override bridge made in the node
+        self._bridge_gen = None                   # and the feed generation of its rows
         self.reaction = int(reaction_setpoints)
         if self.reaction < 1:
             raise ValueError(f"override.reaction_setpoints: must be >= 1, got {reaction_setpoints!r}")
@@ -81,6 +83,9 @@ class FeedControl:
             self.log.info(f"feed override {value:g}" + (" (held: applies on resume)" if self.hold else ""))
             if self.hold and feed is not None and value > 0.0:
                 feed.prepare_resume(value)     # the resume planned ahead at the new value
+            return
+        if (feed is not None and self.tools is not None and 0.0 < value < feed.scale_streamed
+                and self._bridge_in_node(job, feed, value, t_msg)):
             return
         self._apply(job, feed, k, value, "override", t_msg)
 
@@ -126,6 +131,38 @@ class FeedControl:
                     tries=start.tries)
         return True
 
+    def _bridge_in_node(self, job, feed, value: float, t_msg: float) -> bool:
+        """A lower override as the node makes it, at once (ros.stream_bridge); False where no
+        bridge fits below the running plan (the planning process re-times instead)."""
+        from .stream_bridge import bridge_in_node
+        self._hold_tools()
+
+        def started(start):
+            with self._lock:               # a re-timing asked for before is superseded
+                self.pending = {start.gen: {"kind": "override", "requested": value, "index": start.index - 1,
+                                            "t_msg": t_msg, "by": "node"}}
+                self._announce.clear()
+        made = bridge_in_node(feed, self._bridge_ik, self.tools()[1], self.tools()[2], value,
+                              feed.lead(value, self.reaction), self._bridge_setup, started, self._bridge)
+        if made is None:
+            return False
+        start, self._bridge = made
+        self._bridge_gen = start.gen
+        with self._lock:                   # (its first batch is out: the rest on its thread)
+            if start.gen in self.pending:
+                self.pending[start.gen]["first_out_ms"] = round((time.perf_counter() - t_msg) * 1e3, 3)
+        self.status(job, "override", override=value, requested=value, index=start.index, u=start.u,
+                    by="node", change_setpoints=start.setpoints, ask_index=start.ask_index,
+                    lead=start.lead, setup_ms=round(start.setup_s * 1e3, 3), tries=start.tries)
+        return True
+
+    def _warm(self, warm_up, feed) -> None:
+        try:
+            feed.wait_rows(60, timeout=5.0)
+            warm_up(feed, self.tools()[2].placement)
+        except Exception as exc:  # noqa: BLE001 - only the first bridge's speed is at stake
+            self.log.warning(f"the override bridge's warm-up failed: {exc!r}")
+
     def _hold_tools(self):
         """(PenIk of the holds' own - pinocchio data apart from the streamer's stops -, RobotModel,
         RobotConfig), made once (at a job's start: the first hold does not wait for it)."""
@@ -135,6 +172,7 @@ class FeedControl:
             from .stream_hold import SetupEstimate
             _, robot, cfg = self.tools()
             self._hold_ik, self._hold_setup = PenIk(robot, cfg.ik), SetupEstimate()
+            self._bridge_ik, self._bridge_setup = PenIk(robot, cfg.ik), SetupEstimate()   # (a thread of its own)
         return (self._hold_ik, *self.tools()[1:])
 
     def _apply(self, job, feed, k: int, scale: float, kind: str, t_msg: float) -> bool:
@@ -168,6 +206,13 @@ class FeedControl:
                     r["stages_ms"] = next(({k: round(v, 3) for k, v in t.items() if k != "gen"}
                                            for t in reversed(timings) if t["gen"] >= gen), None)
                     self.reactions.append(r)
+        if (feed.held and i >= feed.held_index and not feed.announced and not self.hold
+                and feed.streamed_gen == self._bridge_gen):
+            self.hold = True                   # an override bridge's stop: its re-timing never came
+            self.log.warning(f"job {job!r}: held at the end of the override's bridge (the planning "
+                             "process did not re-time it in time); feed_hold false resumes")
+            self.status(job, "holding", override=self.override, by="bridge",
+                        reason="the re-timing of the override did not come before the end of the node's bridge")
         if self.hold and feed.held and i >= feed.held_index and not feed.announced:
             feed.announced = True
             self.status(job, "held", u=float(feed_row[0]), s=float(feed_row[1]))
@@ -196,7 +241,10 @@ class FeedControl:
                 self.log.info(f"job {job!r}: the resume prepared while held was refused ({info.get('reason')}); "
                               "it is planned when asked for")
                 return                                 # (nobody asked for it yet: no status)
-            self.status(job, "override_refused", reason=info.get("reason"), index=info.get("index"))
+            reason = info.get("reason")
+            if feed is not None and self._bridge_gen is not None and feed.streamed_gen == self._bridge_gen:
+                reason = f"{reason} (the node's bridge at the new override holds the job at its end)"
+            self.status(job, "override_refused", reason=reason, index=info.get("index"))
 
     def job_started(self, job: str, stream_job, feed, curve_start: int) -> None:
         """A job starts streaming (a hold is per job; the override carries over): a windowed job
@@ -206,11 +254,16 @@ class FeedControl:
             self._announce.clear()
             self.reactions = []
         self.hold, self.approach_hold, self.curve_start = False, None, int(curve_start)
+        self._bridge = self._bridge_gen = None     # (an earlier job's bridge ends with its feed)
         if stream_job is None:
             return
         stream_job.listener = lambda kind, info: self.on_planning_event(job, kind, info)
         if self.tools is not None:
             self._hold_tools()
+            if feed is not None:               # (on a thread: the stream starts meanwhile)
+                from .stream_bridge import warm_up
+                threading.Thread(target=self._warm, args=(warm_up, feed), name="bridge_warm_up",
+                                 daemon=True).start()
         if self.override != stream_job.feed_scale:
             self._apply(job, feed, feed.start - self.reaction, self.override, "override", time.perf_counter())
 

@@ -17,12 +17,13 @@ import time
 import numpy as np
 
 from .renumber import shifted, shifted_problem
+from .stream_node_rows import NodeRows
 from .stream_resume import HeldResume
 
 __all__ = ["ChunkFeed"]
 
 
-class ChunkFeed(HeldResume):
+class ChunkFeed(NodeRows, HeldResume):
     """See the module docstring; ``start``: the stream index of the curve's first setpoint."""
 
     # Re-timing latencies [s] (request -> first re-timed chunk here) per kind, no faster than the
@@ -251,68 +252,6 @@ class ChunkFeed(HeldResume):
             ask = self._ask(i, float(feed_scale), max(i - self._read, 1))
         self.job.retime(*ask)
         return i
-
-    # -- a feed hold made in the node (ros.stream_hold) ------------------------------------------
-    def peek(self, lead: int):
-        """For a stop after curve setpoint i - 1, ``lead`` ahead of the last one read: (i, generation,
-        (q, feed row) of i - 1, q of i - 2, the feed blocks [(k0, rows)]); None if held, in
-        trouble, the rows end before i, or the complete plan within a stop's horizon of it."""
-        with self._cv:
-            i = self._read + 1 + max(int(lead), 1)
-            if (self.trouble or self._closed or self.held or i > self._ready
-                    or (self.done and self._ready - i <= self.job.horizon.setpoints)):
-                return None
-            q1, _, _, f1 = self._row(i - 1)
-            return (i, self._gen, (q1.copy(), f1.copy()), self._row(i - 2)[0].copy(),
-                    [(r[0], r[4]) for r in self._rows])
-
-    def take_over(self, i: int, gen_seen: int) -> int | None:
-        """From curve setpoint i on, the node's own rows (:meth:`append_rows`): the rows after i - 1,
-        the planning process's chunks from now on (a generation of the node's, returned) and a
-        re-timing asked for go. None if i was read or the plan changed since :meth:`peek`."""
-        with self._cv:
-            if self.trouble or self._closed or self.held or i <= self._read + 2 or self._gen != gen_seen:
-                return None                            # (+ 2: time for the stop's first batch)
-            self._drop_after(i - 1)
-            self._ready = i
-            self._gen_asked += 1
-            self._gen = self._gen_asked
-            self.spliced[self._gen] = i
-            self._pending = self._deferred = self._tail = None
-            self.done = False
-            self._cv.notify_all()
-            return self._gen
-
-    def append_rows(self, rows, held: bool = False) -> None:
-        """The node's own rows (k0, q, qd, pen, feed) after the last (or None); ``held``: at rest there."""
-        with self._cv:
-            if rows is not None and len(rows[1]):
-                self._rows.append(rows)
-                self._ready += len(rows[1])
-            if held:
-                self._set_held()
-            self._cv.notify_all()
-
-    def fail(self, exc: Exception) -> None:
-        """A problem (robot.job.REJECTIONS) or a bug in making the node's own rows: the job stops."""
-        from nurbs_interp_ros.robot.job import REJECTIONS
-        with self._cv:
-            self.problem, self.error = (exc, self.error) if isinstance(exc, REJECTIONS) else (self.problem, exc)
-            self._cv.notify_all()
-
-    def _set_held(self) -> None:
-        """(under the lock) At rest at the last row: the job holds there."""
-        self.held, self.held_index, self.announced = True, self._ready - 1, False
-        self.held_row = self._rows[-1][1][-1], self._rows[-1][3][-1], self._rows[-1][4][-1]
-
-    def _drop_after(self, i: int) -> None:
-        """(under the lock) The rows after curve setpoint i go."""
-        while self._rows and self._rows[-1][0] > i:
-            self._rows.pop()
-        if self._rows:
-            k0, q, qd, pen, feed = self._rows[-1]
-            m = i - k0 + 1
-            self._rows[-1] = (k0, q[:m], qd[:m], pen[:m], feed[:m])
 
     def _ask(self, i: int, scale: float, lead: int, gen: int | None = None) -> tuple:
         """(under the lock) The re-timing after row i: the next generation (or ``gen``, reserved

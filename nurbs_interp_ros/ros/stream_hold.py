@@ -98,8 +98,9 @@ def hold_in_node(feed, ik, robot, robot_cfg, estimate: SetupEstimate | None = No
     try:
         if started is not None:
             started(start)
-        _hand_on(feed, stop, i0, (q2, q1), robot, robot_cfg.limits,
-                 lambda: estimate.seen(time.perf_counter() - t0))
+        for _ in _hand_on(feed, stop, i0, (q2, q1), robot, robot_cfg.limits,
+                          lambda: estimate.seen(time.perf_counter() - t0), gen=gen):   # (a resume may come first)
+            pass
     except Exception as exc:  # noqa: BLE001 - PlanRejected: a problem; else a bug (its traceback)
         feed.fail(exc)                         # either way the streamer stops the job on its path
     return start
@@ -152,11 +153,15 @@ def _stop(feed, ik, placement, i0: int, f1, q1, blocks):
     return stop if stop is not None else feed.path_stop(ik, placement, feed.start + i0, f1, q1)
 
 
-def _hand_on(feed, stop, i0: int, before: tuple, robot, limits, first_out) -> None:
+def _hand_on(feed, stop, i0: int, before: tuple, robot, limits, first_out, gen=None):
     """Solve, check and hand the stop's setpoints to ``feed`` batch by batch (the first of
     FIRST_BATCH; ``first_out()`` once it is out); each batch's last row waits for its successor
     (its acceleration check and its central-difference qd). The first check covers setpoint
-    i0 - 1 too: its acceleration with the stop's first setpoint after it."""
+    i0 - 1 too: its acceleration with the stop's first setpoint after it. ``stop``: a
+    ros.setpoints.PathStop, or rows with the same ``n``, ``solve``, ``targets`` and ``ik``
+    (ros.stream_bridge); with ``gen`` the rows go only while that generation is streamed. A
+    generator: it yields the rows handed on so far after each batch (the caller may go on with
+    the rest on another thread)."""
     from nurbs_interp_ros.robot.ik import PlanRejected, check_continuation
     n = stop.n
     if n == 0:                                 # at rest already: held at i0 - 1
@@ -187,8 +192,10 @@ def _hand_on(feed, stop, i0: int, before: tuple, robot, limits, first_out) -> No
         qd = (qp[2:] - qp[:-2]) / (2.0 * PERIOD)
         if last:
             qd[-1] = 0.0                       # at rest
-        feed.append_rows((i0 + done, q[done:upto].copy(), qd, stop.targets[done:upto].copy(),
-                          rows[done:upto].copy()), held=last)
+        if not feed.append_rows((i0 + done, q[done:upto].copy(), qd, stop.targets[done:upto].copy(),
+                                 rows[done:upto].copy()), held=last, gen=gen):
+            return                             # replaced (the planning process's re-timing came)
         if done == 0:
             first_out()
         done = upto
+        yield done

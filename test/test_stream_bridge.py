@@ -1,0 +1,202 @@
+"""A lower feed override made by the node itself (ros.stream_bridge.bridge_in_node), on the
+robot pipeline in this process (robot.stream_job + ros.stream_feed.ChunkFeed, no DDS): the
+change starts a few setpoints ahead of the reader, is Ruckig's velocity change to the new cap
+(computed here, independently), keeps every limit at every row (core.verify's checks, the
+joints by divided differences, FK on the curve), and the planning process's re-timing from the
+bridge's cruise takes over; if it never comes, the bridge ends at rest and a resume from there
+reaches u = 1 exactly. Checked on the rows read, as test_stream_override does (check_rows)."""
+import time
+
+import numpy as np
+import pytest
+
+from nurbs_interp_ros.core.arclength import ArcLengthTable, u_of_s_near
+from nurbs_interp_ros.core.verify import centripetal_acceleration, chord_errors, sample_curvature
+from nurbs_interp_ros.robot.ik import PenIk
+from nurbs_interp_ros.ros.stream_bridge import HermiteU, _make, bridge_in_node
+from nurbs_interp_ros.ros.stream_hold import SetupEstimate, hold_in_node
+from test_stream_override import (CFG, TOL, check_rows, job_feed, read_to_end, robot,  # noqa: F401
+                                  wait_rows, wait_spliced)
+
+pytestmark = pytest.mark.pinocchio
+
+
+def read(feed, rows, k, n, pace=0.0):
+    for i in range(k, k + n):
+        rows.append(feed.get(i))
+        if pace:
+            time.sleep(pace)
+    return k + n
+
+
+def bridge_at(feed, rows, robot, k: int, scale: float):
+    """Read rows up to k (300 more planned), then make the bridge to ``scale``: (k, BridgeStart)."""
+    k = read(feed, rows, len(rows), k - len(rows))
+    wait_rows(feed, k + 300)
+    made = bridge_in_node(feed, PenIk(robot, CFG.ik), robot, CFG, scale, 30)
+    assert made is not None
+    return k, made[0]
+
+
+def read_until_spliced(feed, rows, k, gen, limit):
+    """Read (at about 1 kHz) until the planning process's generation after ``gen`` is in, then on."""
+    while k < limit and not any(g > gen for g in feed.spliced):
+        k = read(feed, rows, k, 1, pace=0.001)
+    return k
+
+
+def limits_at_every_row(doc, rows):
+    """Centripetal acceleration and chord error at every row (tangential ones: check_rows)."""
+    f = np.array([r[3] for r in rows])
+    sc, lim = doc.length_scale_to_m, doc.limits
+    from nurbs_interp_ros.core.plan import curve_from_document
+    curve = curve_from_document(doc)
+    u, v = f[:, 0], f[:, 2] / sc
+    assert np.all(centripetal_acceleration(v, sample_curvature(curve, u), lim.feedrate)
+                  <= lim.max_centripetal_acceleration * TOL)
+    assert np.all(chord_errors(curve, u) <= lim.chord_error * TOL)
+    return f
+
+
+def ruckig_change(s0, v0, a0, v1, lim, n):
+    """Ruckig's velocity change from (s0, v0, a0) to v1 lasting n periods: s at 1 .. n periods."""
+    from ruckig import ControlInterface, InputParameter, Ruckig, Trajectory
+    inp = InputParameter(1)
+    inp.control_interface = ControlInterface.Velocity
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [s0], [v0], [a0]
+    inp.target_velocity, inp.target_acceleration = [v1], [0.0]
+    inp.max_velocity, inp.max_acceleration = [10 * lim.feedrate], [lim.max_tangential_acceleration]
+    inp.max_jerk, inp.minimum_duration = [lim.max_jerk], n * lim.period
+    traj = Trajectory(1)
+    Ruckig(1).calculate(inp, traj)
+    assert traj.duration == pytest.approx(n * lim.period, rel=1e-9)
+    return np.array([traj.at_time(k * lim.period)[0][0] for k in range(1, n + 1)])
+
+
+def test_a_lower_override_is_made_in_the_node_at_once_and_the_process_takes_over(robot, butterfly_doc):
+    rows = []
+    lim, sc = butterfly_doc.limits, butterfly_doc.length_scale_to_m
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        k, b = bridge_at(feed, rows, robot, 800, 0.5)
+        assert b.index == 800 + SetupEstimate().lead() and b.ask_index > b.index
+        k = read_until_spliced(feed, rows, k, b.gen, b.index + b.rows)
+        assert feed.spliced[b.gen + 1] == b.ask_index + 1          # the process, after the ask
+        read_to_end(feed, rows, k)
+    assert feed.trouble is None, feed.trouble
+    u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])        # joints, path, exact end
+    f = limits_at_every_row(butterfly_doc, rows)
+    a = f[:, 3]
+    depart = b.index - 1 + b.kept                 # the change from this row's state
+    n = b.setpoints
+    want = ruckig_change(s[depart] / sc, v[depart] / sc, a[depart] / sc, 0.5 * lim.feedrate, lim, n)
+    assert np.allclose(s[depart + 1:depart + 1 + n] / sc, want, rtol=0, atol=1e-9)
+    assert v[depart + n] == pytest.approx(0.5 * lim.feedrate * sc, rel=1e-12)
+    assert np.all(v[depart + n:] <= 0.5 * lim.feedrate * sc * TOL)   # the cap from the change's end on
+
+
+def test_the_bridge_keeps_the_plans_own_rows_where_it_is_below_the_new_cap(robot, butterfly_doc):
+    """Where the plan brakes below the new cap (towards a slow junction) the bridge keeps its rows
+    and starts the change only where the plan would go over the cap again."""
+    rows = []
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        k = read(feed, rows, 0, 1500)
+        wait_rows(feed, 1800)
+        plan = [feed._row(i)[3].copy() for i in range(1500, 1700)]     # (the plan brakes to ~32 mm/s)
+        k, b = bridge_at(feed, rows, robot, 1500, 0.5)
+        k = read_until_spliced(feed, rows, k, b.gen, b.index + b.rows)
+        read_to_end(feed, rows, k)
+    assert feed.trouble is None, feed.trouble
+    check_rows(butterfly_doc, robot, rows, [1.0])
+    limits_at_every_row(butterfly_doc, rows)
+    assert b.kept >= 5
+    same = [np.allclose(plan[b.index - 1500 + i][:4], rows[b.index + i][3][:4], rtol=1e-12, atol=1e-15)
+            for i in range(b.kept + b.setpoints)]   # u, s, v, a (j: the plan's own, here a's differences)
+    assert all(same[:b.kept]) and not all(same)     # the plan's rows, then the change
+
+
+def test_without_the_planning_processs_answer_the_bridge_ends_at_rest_and_resumes_to_the_exact_end(
+        robot, butterfly_doc):
+    rows, asked = [], []
+    lim, sc = butterfly_doc.limits, butterfly_doc.length_scale_to_m
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        real = job.retime
+        job.retime = lambda *a, **kw: asked.append((a, kw))          # the process never answers
+        k, b = bridge_at(feed, rows, robot, 1200, 0.4)
+        while not (feed.held and k > feed.held_index + 50):
+            k = read(feed, rows, k, 1)
+        assert len(asked) == 1
+        (i, scale, gen, state, before), _ = asked[0]
+        assert i == b.ask_index and scale == 0.4 and gen == b.gen + 1
+        assert state[2] == pytest.approx(0.4 * lim.feedrate, rel=1e-12) and state[3] == 0.0
+        held = feed.held_index
+        assert held == b.index + b.rows - 1
+        job.retime = real
+        assert feed.retime(k + 20, 0.4) == k + 20
+        wait_spliced(feed)
+        read_to_end(feed, rows, k)
+    assert feed.trouble is None, feed.trouble
+    u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
+    limits_at_every_row(butterfly_doc, rows)
+    assert v[held] == 0.0 and np.ptp(s[held:held + 50]) == 0.0       # at rest, held
+    assert np.all(v[b.index + b.setpoints:] <= 0.4 * lim.feedrate * sc * TOL)
+
+
+def test_a_hold_during_the_bridge_replaces_it(robot, butterfly_doc):
+    """A feed hold made while the bridge's thread is still solving its rows: the bridge stops at
+    its next batch (its generation is no longer streamed), the hold's stop goes on from the
+    bridge's rows, and a resume reaches the end."""
+    rows = []
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        k, b = bridge_at(feed, rows, robot, 900, 0.6)
+        k = read(feed, rows, k, 20, pace=0.001)
+        h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
+        assert h is not None and h.gen > b.gen
+        while not (feed.held and k > feed.held_index + 20):
+            k = read(feed, rows, k, 1)
+        assert feed.retime(k + 20, 1.0) == k + 20
+        wait_spliced(feed)
+        read_to_end(feed, rows, k)
+    assert feed.trouble is None, feed.trouble
+    check_rows(butterfly_doc, robot, rows, [1.0])
+    limits_at_every_row(butterfly_doc, rows)
+
+
+def test_no_bridge_where_the_plan_goes_slower_than_the_cap_or_the_rows_are_too_few(robot, butterfly_doc):
+    """The bridge is made only below the running plan, within its rows: rows that slow to below
+    the cap just after (a junction the plan brakes for) or too few rows ahead give None."""
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        read(feed, [], 0, 800)
+        wait_rows(feed, 1200)
+        i0, _, (q1, f1), _, blocks = feed.peek(8)
+        assert _make(feed, None, CFG.placement, 0.5, i0, f1, q1, blocks, 22) is not None
+        few = [(k0, r[:i0 + 60 - k0]) for k0, r in blocks if k0 < i0 + 60]
+        assert _make(feed, None, CFG.placement, 0.5, i0, f1, q1, few, 22) is None
+        slow = []
+        for k0, r in blocks:                       # the plan at 30 % of its speed from i0 + 80 on
+            r = r.copy()
+            r[max(i0 + 80 - k0, 0):, 2] *= 0.3
+            slow.append((k0, r))
+        assert _make(feed, None, CFG.placement, 0.5, i0, f1, q1, slow, 22) is None
+
+
+def test_u_of_s_between_the_plans_rows_matches_newton_on_the_arc_length(butterfly_doc, robot):
+    """HermiteU against core.arclength.u_of_s_near (Newton on the Gauss-Legendre arc length from
+    the row before): the arc length at the interpolated u is within 1e-9 of the document unit."""
+    from nurbs_interp_ros.core.plan import curve_from_document
+    curve = curve_from_document(butterfly_doc)
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        read(feed, [], 0, 500)
+        wait_rows(feed, 1500)
+        _, _, _, _, blocks = feed.peek(8)
+    rows = np.concatenate([r for _, r in blocks])
+    sc = butterfly_doc.length_scale_to_m
+    u, s = rows[:, 0], rows[:, 1] / sc
+    h = HermiteU(curve, u, s)
+    rng = np.random.default_rng(7)
+    q = np.sort(rng.uniform(s[0], s[-1], 2000))
+    j = np.searchsorted(s, q, side="right") - 1
+    exact = u_of_s_near(curve, u[j], s[j], q, 1e-13)
+    got = h.u_of_s(q)
+    table = ArcLengthTable(curve, interval=(float(u[0]), float(u[-1])))
+    err = np.abs(table.length_between(np.full(q.size, u[0]), got) - (q - s[0]))
+    assert np.max(err) < 1e-9 and np.max(np.abs(got - exact)) < 1e-9
