@@ -159,7 +159,7 @@ class FeedControl:
     def _warm(self, warm_up, feed) -> None:
         try:
             feed.wait_rows(60, timeout=5.0)
-            warm_up(feed, self.tools()[2].placement)
+            warm_up(feed, self.tools()[2].placement, self._bridge_setup)
         except Exception as exc:  # noqa: BLE001 - only the first bridge's speed is at stake
             self.log.warning(f"the override bridge's warm-up failed: {exc!r}")
 

@@ -233,13 +233,19 @@ def bridge_in_node(feed, ik, robot, robot_cfg, feed_scale: float, process_lead: 
     return start, thread
 
 
-def warm_up(feed, placement, lead: int = 50) -> None:
-    """Make (and drop) a bridge to half the feedrate from the feed's rows, so that the first one
-    asked for does not pay for first calls (imports, Ruckig, the curve's evaluators)."""
-    seen = feed.peek(lead)
-    if seen is not None:
+def warm_up(feed, placement, estimate: SetupEstimate | None = None, lead: int = 50) -> None:
+    """Make (and drop) bridges to half the feedrate from the feed's rows, so that the first one
+    asked for does not pay for first calls (imports, Ruckig, the curve's evaluators); the second
+    one's set-up time goes into ``estimate`` (the first bridge's lead)."""
+    for _ in range(2):
+        seen = feed.peek(lead)
+        if seen is None:
+            return
+        t0 = time.perf_counter()
         i0, _, (q1, f1), _, blocks = seen
-        _make(feed, None, placement, 0.5, i0, f1, q1, blocks, 20)
+        made = _make(feed, None, placement, 0.5, i0, f1, q1, blocks, 20)
+    if made is not None and estimate is not None:
+        estimate.seen(time.perf_counter() - t0)
 
 
 def _make(feed, ik, placement, feed_scale: float, i0: int, f1, q1, blocks, ask_want: int):
