@@ -114,6 +114,16 @@ def curve_setpoints(job, start: int) -> ArraySeq:
     return ArraySeq(job.q, job.qd, job.targets, job.feed, start=start)
 
 
+def solve_on_path(ik, target, q_prev):
+    """IK of a stop's (or an override bridge's) setpoint ``target`` (pin.SE3), warm started from
+    ``q_prev``; not converged: retried harder from there, the best kept (it must go on; the
+    caller checks ``converged``)."""
+    res = ik.solve(target, q_prev)
+    if not res.converged:
+        res = ik.solve(target, res.q, ik.cfg.first_max_iterations)
+    return res
+
+
 class PathStop:
     """Jerk-limited stop along the path from (s, v, a) [doc units]: a 1-DOF Ruckig velocity
     profile to v = a = 0 with the path's v/a/j limits, through u(s); IK per setpoint in ``get``.
@@ -153,11 +163,7 @@ class PathStop:
         """Setpoint i of the stop (0 = the first): its IK result (warm started from the one
         before; not converged: retried harder, the best kept - a stop must go on) and its feed
         row (u, s [m], v, a, j SI)."""
-        ik = self.ik
-        target = self._se3(self.job.rotation, self.targets[i])
-        res = ik.solve(target, self.q_prev)
-        if not res.converged:
-            res = ik.solve(target, res.q, ik.cfg.first_max_iterations)
+        res = solve_on_path(self.ik, self._se3(self.job.rotation, self.targets[i]), self.q_prev)
         self.q_prev = res.q
         sc = self.job.scale
         return res, np.array([self.u[i], self.s[i] * sc, self.v[i] * sc, self.a[i] * sc, self.j[i] * sc])

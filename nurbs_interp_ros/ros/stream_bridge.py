@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .realtime import PERIOD
-from .stream_hold import SetupEstimate, _hand_on
+from .stream_hold import SetupEstimate, _hand_on, take_over_ahead
 
 __all__ = ["BridgeRows", "BridgeStart", "bridge_in_node", "warm_up", "BRIDGE_AFTER", "BRIDGE_AHEAD"]
 
@@ -165,11 +165,8 @@ class BridgeRows:
         return None
 
     def solve(self, i: int):
-        ik = self.ik
-        target = self._se3(self.job.rotation, self.targets[i])
-        res = ik.solve(target, self.q_prev)
-        if not res.converged:
-            res = ik.solve(target, res.q, ik.cfg.first_max_iterations)
+        from .setpoints import solve_on_path
+        res = solve_on_path(self.ik, self._se3(self.job.rotation, self.targets[i]), self.q_prev)
         self.q_prev = res.q
         sc, p = self.job.scale, self.p
         return res, np.array([self.u[i], p.s[i] * sc, p.v[i] * sc, p.a[i] * sc, p.j[i] * sc])
@@ -184,24 +181,11 @@ def bridge_in_node(feed, ik, robot, robot_cfg, feed_scale: float, process_lead: 
     next batch). Returns (BridgeStart, the thread solving its batches), or None if no bridge
     fits (the caller re-times through the planning process)."""
     estimate = estimate if estimate is not None else SetupEstimate()
-    for tries in range(1, 4):
-        t0 = time.perf_counter()
-        lead = estimate.lead()
-        seen = feed.peek(lead)
-        if seen is None:
-            return None
-        i0, gen_seen, (q1, f1), q2, blocks = seen
-        made = _make(feed, ik, robot_cfg.placement, feed_scale, i0, f1, q1, blocks, max(process_lead - lead, 1))
-        took = time.perf_counter() - t0
-        estimate.seen(took)
-        if made is None:
-            return None
-        rows, ask_off = made
-        gen = feed.take_over(i0, gen_seen)
-        if gen is not None:
-            break
-    else:
+    out = take_over_ahead(feed, estimate, lambda i0, f1, q1, blocks, lead: _make(
+        feed, ik, robot_cfg.placement, feed_scale, i0, f1, q1, blocks, max(process_lead - lead, 1)))
+    if out is None:
         return None
+    (rows, ask_off), (i0, gen, (q1, f1), q2, _), lead, took, tries, t0 = out
     start = BridgeStart(index=i0, gen=gen, setpoints=rows.p.change, rows=rows.n, ask_index=i0 + ask_off,
                         u=float(f1[0]), kept=rows.p.kept, lead=lead, setup_s=took, tries=tries)
     if previous is not None:

@@ -76,23 +76,11 @@ def hold_in_node(feed, ik, robot, robot_cfg, estimate: SetupEstimate | None = No
     times seen so far (updated); ``started(HoldStart)`` is called once the stop is decided,
     before its rows are solved (the streamer may publish the first while the rest are)."""
     estimate = estimate if estimate is not None else SetupEstimate()
-    for tries in range(1, _TRIES + 1):
-        t0 = time.perf_counter()
-        lead = estimate.lead()
-        seen = feed.peek(lead)
-        if seen is None:
-            return None
-        i0, gen_seen, (q1, f1), q2, blocks = seen
-        stop = _stop(feed, ik, robot_cfg.placement, i0, f1, q1, blocks)
-        took = time.perf_counter() - t0
-        estimate.seen(took)
-        if stop is None:
-            return None                        # it would pass the curve's end
-        gen = feed.take_over(i0, gen_seen)
-        if gen is not None:
-            break                              # (else the streamer got there first: again)
-    else:
-        return None
+    out = take_over_ahead(feed, estimate, lambda i0, f1, q1, blocks, lead: _stop(
+        feed, ik, robot_cfg.placement, i0, f1, q1, blocks))
+    if out is None:
+        return None                            # (a stop that would pass the curve's end, too)
+    stop, (i0, gen, (q1, f1), q2, _), lead, took, tries, t0 = out
     getattr(feed.job, "pause", lambda gen: None)(gen)
     start = HoldStart(index=i0, gen=gen, setpoints=stop.n, lead=lead, setup_s=took, tries=tries)
     try:
@@ -141,6 +129,29 @@ class RowTable:
         s = np.atleast_1d(np.asarray(s, float))
         j = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.s.size - 1)
         return u_of_s_near(self.curve, self.u[j], self.s[j], s, 1e-14 * max(self.total_length, 1.0))
+
+
+def take_over_ahead(feed, estimate: SetupEstimate, make):
+    """Peek ``estimate.lead()`` setpoints ahead (ChunkFeed.peek), ``make(i0, feed row and q of
+    i0 - 1, blocks, lead)`` the node's rows from there (None: none fit), take the feed over at i0;
+    again further ahead if the streamer got there first. (rows, (i0, the node's generation,
+    (q1, f1), q2, blocks), lead, set-up [s], tries, t0), or None."""
+    for tries in range(1, _TRIES + 1):
+        t0 = time.perf_counter()
+        lead = estimate.lead()
+        seen = feed.peek(lead)
+        if seen is None:
+            return None
+        i0, gen_seen, first, q2, blocks = seen
+        made = make(i0, first[1], first[0], blocks, lead)
+        took = time.perf_counter() - t0
+        estimate.seen(took)
+        if made is None:
+            return None
+        gen = feed.take_over(i0, gen_seen)
+        if gen is not None:
+            return made, (i0, gen, first, q2, blocks), lead, took, tries, t0
+    return None
 
 
 def _stop(feed, ik, placement, i0: int, f1, q1, blocks):
