@@ -16,7 +16,9 @@ without DDS. At fixed curve setpoints of the butterfly a re-timing is asked for 
 * ``reaction_ms``: request -> the first re-timed row read (published) by the 1 kHz reader: the
   message-to-first-changed-setpoint time.
 
-The hold (feed scale 0) is made as planner_node makes it (``by`` node: ros.stream_hold, in a
+A lower override is made as planner_node makes it where it fits (``by`` node: ros.stream_bridge,
+in a thread of its own; ``plan_ms`` its set-up), else through the planning process. The hold
+(feed scale 0) is made as planner_node makes it (``by`` node: ros.stream_hold, in a
 thread of its own as the node's executor runs it, while the reader reads): ``plan_ms`` is then
 its stop's set-up, ``rows_ms`` the time to its first rows; then the resume is prepared while
 held (ros.stream_resume), and the resume after it releases it (``by`` process: planned there).
@@ -53,7 +55,22 @@ def _hold(feed, waiting, tools, resume_scale: float) -> None:
     threading.Thread(target=run, daemon=True).start()
 
 
-def _run(doc, planner_cfg, robot_cfg, tools) -> list[dict]:
+def _bridge(feed, waiting, tools, scale: float, fallback) -> None:
+    """A lower override as planner_node's executor makes it (ros.stream_bridge, a thread beside
+    the reader); where no bridge fits, ``fallback()`` re-times through the planning process."""
+    from .ros.stream_bridge import bridge_in_node
+    ik, robot, cfg, estimate = tools
+
+    def started(st):
+        waiting.update(gen=st.gen, index=st.index - 1, setup_ms=1e3 * st.setup_s, tries=st.tries)
+
+    def run():
+        if bridge_in_node(feed, ik, robot, cfg, scale, feed.lead(scale, REACTION), estimate, started) is None:
+            fallback()
+    threading.Thread(target=run, daemon=True).start()
+
+
+def _run(doc, planner_cfg, robot_cfg, tools, bridge_tools) -> list[dict]:
     from .ros.realtime import sleep_until
     from .ros.stream_feed import ChunkFeed
     from .ros.stream_worker import RemoteStreamJob
@@ -61,7 +78,17 @@ def _run(doc, planner_cfg, robot_cfg, tools) -> list[dict]:
     events = []
     job.listener = lambda kind, info: events.append((time.perf_counter(), kind, info))
     feed = ChunkFeed(job, start=0)
+    from .ros.stream_bridge import warm_up        # as FeedControl.job_started does
+    threading.Thread(target=lambda: feed.wait_rows(60, 5.0) and warm_up(feed, robot_cfg, bridge_tools[3]),
+                     daemon=True).start()
     rows, todo, waiting = [], list(CHANGES), None
+
+    def by_process(w, scale, k):
+        if (i := feed.retime(k + feed.lead(scale, REACTION), scale)) is not None:   # as FeedControl asks
+            w.update(index=i, gen=feed.asked_gen, by="process")
+        else:
+            w["refused"] = True                    # (nothing to re-time: the next change)
+        return w
     t_next = time.perf_counter()
     k = 0
     try:
@@ -77,9 +104,15 @@ def _run(doc, planner_cfg, robot_cfg, tools) -> list[dict]:
                     waiting = {"scale": 0.0, "index": None, "t": t_req, "gen": None, "by": "node",
                                "n_events": len(events), "rows": None}
                     _hold(feed, waiting, tools, todo[0][1] if todo else 1.0)
-                elif (i := feed.retime(k + feed.lead(scale, REACTION), scale)) is not None:   # as FeedControl asks
-                    waiting = {"scale": scale, "index": i, "t": t_req, "gen": feed.asked_gen, "by": "process",
+                else:
+                    waiting = {"scale": scale, "index": None, "t": t_req, "gen": None, "by": "node",
                                "n_events": len(events), "rows": None}
+                    if 0.0 < scale < feed.scale_streamed:   # lower: made in the node where it fits
+                        _bridge(feed, waiting, bridge_tools, scale, lambda w=waiting, s=scale, k=k: by_process(w, s, k))
+                    else:
+                        by_process(waiting, scale, k)
+            if waiting is not None and waiting.get("refused"):
+                waiting = None
             first = None if waiting is None or waiting["gen"] is None else _first_of(feed, waiting["gen"])
             if first is not None and waiting["rows"] is None:
                 waiting["rows"] = time.perf_counter()
@@ -130,12 +163,13 @@ def bench_reaction(quick: bool) -> list[dict]:
     from .ros.stream_hold import SetupEstimate
     robot = RobotModel(robot_cfg.model)
     tools = (PenIk(robot, robot_cfg.ik), robot, robot_cfg, SetupEstimate())
+    bridge_tools = (PenIk(robot, robot_cfg.ik), robot, robot_cfg, SetupEstimate())
     interval = sys.getswitchinterval()
     sys.setswitchinterval(2e-4)        # as planner_node runs (ros.planner_node.main)
     try:
         out = []
         for run in range(1 if quick else 3):
-            for row in _run(doc, planner_config(), robot_cfg, tools):
+            for row in _run(doc, planner_config(), robot_cfg, tools, bridge_tools):
                 out.append({"run": run, **row})
         return out
     finally:

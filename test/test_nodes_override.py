@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from test_nodes_e2e import BUTTERFLY, TERMINAL, running_system
+from test_nodes_e2e import BUTTERFLY, TERMINAL, _log, running_system
 
 pytestmark = pytest.mark.pinocchio
 TOL = 1.0 + 1e-6
@@ -68,7 +68,7 @@ def wait_override(col, job, s0, n_seen, timeout=10.0):
         if len([s for s in mine if s["state"] == "override"]) > n_seen:
             return n_seen + 1
         time.sleep(0.005)
-    raise AssertionError(f"no override status for {job}")
+    raise AssertionError(f"no override status for {job}:\n{_log(col.logs)}")
 
 
 def enabled(col, timeout=10.0):

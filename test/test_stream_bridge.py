@@ -73,25 +73,42 @@ def ruckig_change(s0, v0, a0, v1, lim, n):
     return np.array([traj.at_time(k * lim.period)[0][0] for k in range(1, n + 1)])
 
 
+def first_process_rows(feed, b):
+    """The first curve setpoint of the planning process's rows after the bridge (its re-timing
+    from the ask, or asked again later)."""
+    first = min(feed.spliced[g] for g in feed.spliced if g > b.gen)
+    assert first >= b.ask_index + 1
+    return first
+
+
+def check_change(rows, b, lim, sc, first):
+    """The bridge's rows up to the process's: Ruckig's velocity change from the state it departs
+    from (computed here); returns how many of its rows were streamed."""
+    f = np.array([r[3] for r in rows])
+    s, v, a = f[:, 1], f[:, 2], f[:, 3]
+    depart, n = b.index - 1 + b.kept, b.setpoints
+    m = min(n, first - 1 - depart)
+    want = ruckig_change(s[depart] / sc, v[depart] / sc, a[depart] / sc, b.v_to, lim, n)[:m]
+    assert np.allclose(s[depart + 1:depart + 1 + m] / sc, want, rtol=0, atol=1e-9)
+    return m
+
+
 def test_a_lower_override_is_made_in_the_node_at_once_and_the_process_takes_over(robot, butterfly_doc):
     rows = []
     lim, sc = butterfly_doc.limits, butterfly_doc.length_scale_to_m
     with job_feed(robot, butterfly_doc) as (job, feed):
         k, b = bridge_at(feed, rows, robot, 800, 0.5)
         assert b.index == 800 + SetupEstimate().lead() and b.ask_index > b.index
+        assert b.v_to == 0.5 * lim.feedrate
         k = read_until_spliced(feed, rows, k, b.gen, b.index + b.rows)
-        assert feed.spliced[b.gen + 1] == b.ask_index + 1          # the process, after the ask
+        first = first_process_rows(feed, b)
         read_to_end(feed, rows, k)
     assert feed.trouble is None, feed.trouble
     u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])        # joints, path, exact end
-    f = limits_at_every_row(butterfly_doc, rows)
-    a = f[:, 3]
-    depart = b.index - 1 + b.kept                 # the change from this row's state
-    n = b.setpoints
-    want = ruckig_change(s[depart] / sc, v[depart] / sc, a[depart] / sc, 0.5 * lim.feedrate, lim, n)
-    assert np.allclose(s[depart + 1:depart + 1 + n] / sc, want, rtol=0, atol=1e-9)
-    assert v[depart + n] == pytest.approx(0.5 * lim.feedrate * sc, rel=1e-12)
-    assert np.all(v[depart + n:] <= 0.5 * lim.feedrate * sc * TOL)   # the cap from the change's end on
+    limits_at_every_row(butterfly_doc, rows)
+    assert check_change(rows, b, lim, sc, first) >= 10
+    assert v[b.index - 1] > 0.5 * lim.feedrate * sc and np.all(np.diff(v[b.index - 1:first]) <= 1e-12)
+    assert np.all(v[first + 300:] <= 0.5 * lim.feedrate * sc * TOL)   # the cap (after the process's transition)
 
 
 def test_the_bridge_keeps_the_plans_own_rows_where_it_is_below_the_new_cap(robot, butterfly_doc):
@@ -127,7 +144,8 @@ def test_without_the_planning_processs_answer_the_bridge_ends_at_rest_and_resume
         assert len(asked) == 1
         (i, scale, gen, state, before), _ = asked[0]
         assert i == b.ask_index and scale == 0.4 and gen == b.gen + 1
-        assert state[2] == pytest.approx(0.4 * lim.feedrate, rel=1e-12) and state[3] == 0.0
+        assert np.allclose(state, rows[i][3] / [1, sc, sc, sc, sc], rtol=1e-12, atol=0)   # the bridge's row there
+        assert np.array_equal(before[1], rows[i][0]) and np.array_equal(before[0], rows[i - 1][0])
         held = feed.held_index
         assert held == b.index + b.rows - 1
         job.retime = real
@@ -167,16 +185,16 @@ def test_no_bridge_where_the_plan_goes_slower_than_the_cap_or_the_rows_are_too_f
     with job_feed(robot, butterfly_doc) as (job, feed):
         read(feed, [], 0, 800)
         wait_rows(feed, 1200)
-        i0, _, (q1, f1), _, blocks = feed.peek(8)
-        assert _make(feed, None, CFG.placement, 0.5, i0, f1, q1, blocks, 22) is not None
-        few = [(k0, r[:i0 + 60 - k0]) for k0, r in blocks if k0 < i0 + 60]
-        assert _make(feed, None, CFG.placement, 0.5, i0, f1, q1, few, 22) is None
+        i0, _, (q1, f1), _, ahead = feed.peek(8)
+        assert _make(feed, None, robot, CFG, 0.5, i0, f1, q1, ahead, 22) is not None
+        few = [(k0, r[:i0 + 60 - k0], q[:i0 + 60 - k0]) for k0, r, q in ahead if k0 < i0 + 60]
+        assert _make(feed, None, robot, CFG, 0.5, i0, f1, q1, few, 22) is None
         slow = []
-        for k0, r in blocks:                       # the plan at 30 % of its speed from i0 + 80 on
+        for k0, r, q in ahead:                     # the plan at 30 % of its speed from i0 + 80 on
             r = r.copy()
             r[max(i0 + 80 - k0, 0):, 2] *= 0.3
-            slow.append((k0, r))
-        assert _make(feed, None, CFG.placement, 0.5, i0, f1, q1, slow, 22) is None
+            slow.append((k0, r, q))
+        assert _make(feed, None, robot, CFG, 0.5, i0, f1, q1, slow, 22) is None
 
 
 def test_u_of_s_between_the_plans_rows_matches_newton_on_the_arc_length(butterfly_doc, robot):
@@ -187,8 +205,8 @@ def test_u_of_s_between_the_plans_rows_matches_newton_on_the_arc_length(butterfl
     with job_feed(robot, butterfly_doc) as (job, feed):
         read(feed, [], 0, 500)
         wait_rows(feed, 1500)
-        _, _, _, _, blocks = feed.peek(8)
-    rows = np.concatenate([r for _, r in blocks])
+        _, _, _, _, ahead = feed.peek(8)
+    rows = np.concatenate([r for _, r, _ in ahead])
     sc = butterfly_doc.length_scale_to_m
     u, s = rows[:, 0], rows[:, 1] / sc
     h = HermiteU(curve, u, s)
@@ -200,3 +218,37 @@ def test_u_of_s_between_the_plans_rows_matches_newton_on_the_arc_length(butterfl
     table = ArcLengthTable(curve, interval=(float(u[0]), float(u[-1])))
     err = np.abs(table.length_between(np.full(q.size, u[0]), got) - (q - s[0]))
     assert np.max(err) < 1e-9 and np.max(np.abs(got - exact)) < 1e-9
+
+
+def test_a_higher_override_is_made_in_the_node_below_what_the_curvature_allows(robot, butterfly_doc):
+    """Faster: the change goes up (to the new cap, or part of the way where a stop from the cap
+    would not fit before the curvature ahead) and the planning process's re-timing from the
+    bridge's cruise goes on to the cap; every limit at every row, the exact end."""
+    rows = []
+    lim, sc = butterfly_doc.limits, butterfly_doc.length_scale_to_m
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        k, b = bridge_at(feed, rows, robot, 800, 1.5)
+        k = read_until_spliced(feed, rows, k, b.gen, b.index + b.rows)
+        first = first_process_rows(feed, b)
+        read_to_end(feed, rows, k)
+    assert feed.trouble is None, feed.trouble
+    u, s, v = check_rows(butterfly_doc, robot, rows, [1.5])
+    limits_at_every_row(butterfly_doc, rows)
+    depart = b.index - 1 + b.kept
+    assert v[depart] / sc < b.v_to <= 1.5 * lim.feedrate                    # faster, at most the cap
+    assert check_change(rows, b, lim, sc, first) >= 10
+
+
+def test_no_bridge_where_the_joints_would_not_follow(robot, butterfly_doc):
+    """The joints' velocity and acceleration along the bridge are predicted from the plan's own
+    joints before the take-over: where they would pass the limits (here a tenth of the
+    configured acceleration), no bridge is made - the planning process re-times, and caps an
+    override above 1 - instead of a job failed by the bridge's own check."""
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        read(feed, [], 0, 800)
+        wait_rows(feed, 1200)
+        i0, _, (q1, f1), _, ahead = feed.peek(8)
+        assert _make(feed, None, robot, CFG, 1.5, i0, f1, q1, ahead, 22) is not None
+        tight = CFG.replace(limits={"acceleration": [0.1 * x for x in CFG.limits.acceleration]})
+        assert _make(feed, None, robot, tight, 1.5, i0, f1, q1, ahead, 22) is None
+        assert _make(feed, None, robot, tight, 0.5, i0, f1, q1, ahead, 22) is None

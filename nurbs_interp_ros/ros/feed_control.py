@@ -6,8 +6,10 @@
 setting). ``feed_hold`` (std_msgs/Bool): true stops the running job on its path (jerk-limited,
 the job stays alive, ``held`` with u and s); false resumes it from there at the current override.
 A hold is made by the node itself at once (ros.stream_hold: the stop along the path from a few
-setpoints ahead of the stream); a hold it cannot make there (within a stop's horizon of the
-curve's end), a resume and an override change re-time the running windowed job
+setpoints ahead of the stream), and so is an override change where its bridge fits
+(ros.stream_bridge: the velocity change to the new cap from there, which the planning process's
+re-timing takes over); a hold it cannot make there (within a stop's horizon of the curve's end),
+a resume and an override change without a bridge re-time the running windowed job
 (ros.stream_feed.ChunkFeed.retime: the planning process plans the rest again from a setpoint
 ahead of the stream, at least ``override.reaction_setpoints``). Tangential acceleration, jerk, centripetal acceleration and chord error keep the
 document's limits through every change; a joint velocity or acceleration problem found ahead of
@@ -18,7 +20,9 @@ planner_status events (not terminal): ``override`` (the change reached the plann
 goes in when it comes, ``retimings[].spliced_at`` -, ``plan_s``), ``override_capped``,
 ``override_refused`` (a bad value, or nothing to apply it to: ``reason``; the job goes on),
 ``holding`` (made in the node: ``by``, ``index``, ``stop_setpoints``, ``lead``, ``setup_ms``,
-``tries``) / ``held`` (u, s [m]) / ``resumed``. Every re-timing's reaction (message to the
+``tries``; ``by`` bridge: an override's bridge ended at rest, its re-timing never came) /
+``held`` (u, s [m]) / ``resumed``. An override made in the node says ``by`` node, with
+``index`` (its first changed setpoint), ``change_setpoints``, ``ask_index``, ``lead``, ``setup_ms``. Every re-timing's reaction (message to the
 first changed setpoint published) is in the job's terminal status (``retimings``).
 """
 from __future__ import annotations
@@ -84,7 +88,7 @@ class FeedControl:
             if self.hold and feed is not None and value > 0.0:
                 feed.prepare_resume(value)     # the resume planned ahead at the new value
             return
-        if (feed is not None and self.tools is not None and 0.0 < value < feed.scale_streamed
+        if (feed is not None and self.tools is not None and 0.0 < value != feed.scale_streamed
                 and self._bridge_in_node(job, feed, value, t_msg)):
             return
         self._apply(job, feed, k, value, "override", t_msg)
@@ -132,8 +136,8 @@ class FeedControl:
         return True
 
     def _bridge_in_node(self, job, feed, value: float, t_msg: float) -> bool:
-        """A lower override as the node makes it, at once (ros.stream_bridge); False where no
-        bridge fits below the running plan (the planning process re-times instead)."""
+        """An override change as the node makes it, at once (ros.stream_bridge); False where no
+        bridge fits (the planning process re-times instead)."""
         from .stream_bridge import bridge_in_node
         self._hold_tools()
 
@@ -159,7 +163,7 @@ class FeedControl:
     def _warm(self, warm_up, feed) -> None:
         try:
             feed.wait_rows(60, timeout=5.0)
-            warm_up(feed, self.tools()[2].placement, self._bridge_setup)
+            warm_up(feed, self.tools()[2], self._bridge_setup)
         except Exception as exc:  # noqa: BLE001 - only the first bridge's speed is at stake
             self.log.warning(f"the override bridge's warm-up failed: {exc!r}")
 

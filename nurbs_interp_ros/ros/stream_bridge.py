@@ -1,29 +1,40 @@
-"""A lower feed override made by the node itself (issue 14): the running windowed job slows down
-from a setpoint a few periods ahead of the stream at once, as a feed hold does
-(ros.stream_hold), instead of after a round trip to the planning process.
+"""A feed override change made by the node itself (issue 14): the running windowed job changes
+speed from a setpoint a few periods ahead of the stream at once, as a feed hold does
+(ros.stream_hold), instead of after a round trip to the planning process; the planning
+process's re-timing takes over a little later.
 
 :func:`bridge_in_node` takes the row the streamer will publish just before curve setpoint ``i0``
-(``SetupEstimate`` ahead of what it has read) and makes the node's own rows from its state:
+(``SetupEstimate`` ahead of what it has read) and makes the node's own rows, the *bridge*:
 
-- the **velocity change**: Ruckig on s from (s, v, a) to the new feed cap with the document's
-  tangential acceleration and jerk, stretched to whole periods;
-- the **cruise** at the new cap, for ``BRIDGE_AFTER`` setpoints after the one the planning
-  process is asked to re-time from (``ask_index``, the process's lead ahead of the stream);
+- the running plan's own rows while the change need not start yet (braking towards a slow
+  junction below the new cap: ``kept``);
+- the **velocity change**: Ruckig on s to the new cap with the document's tangential
+  acceleration and jerk, stretched to whole periods (higher: part of the way where a stop from
+  the cap would not fit before the curvature ahead);
+- the **cruise** there, up to ``BRIDGE_AFTER`` setpoints after the one the planning process is
+  asked to re-time from (``ask_index``: the change's end, or as far ahead of the stream as the
+  process needs, ChunkFeed.lead; not within the change: from there, with a != 0 near the cap, a
+  jerk-limited transition into the re-timed plan may not exist);
 - the jerk-limited **stop** from the cruise, which the stream reaches only if the planning
   process never answers: the job then holds there (FeedControl reports it).
 
-The bridge is taken only where every one of its rows is no faster than the running plan at the
-same arc length (``v(s) <= v_old(s)``, from the plan's rows), over the whole bridge and the
-stop at its end: it never passes a junction the plan brakes for, so what follows it can brake
-as the plan did. Each row is checked before the take-over as the core planner checks every
-sample (tangential acceleration, jerk, centripetal acceleration ``v^2 kappa``, the chord error
-of each step), and each batch's joints as the planning process checks them
-(robot.ik.check_continuation: position, velocity, acceleration, manipulability) before the
-streamer can take it. The batches are solved on a thread of their own, a few ahead of the
-stream; once the rows reach ``ask_index`` the planning process re-times the job from that
-row's state (ChunkFeed.ask_after: v = the cap, a = 0) and its chunks replace the bridge's rest
-when they come. Where no bridge fits (faster than the plan somewhere, or too few rows ahead),
-it returns None and the caller re-times through the planning process as for any change.
+Every row lies below a ceiling along the arc length: for a lower override the running plan's
+own speed (``v(s) <= v_old(s)``: the bridge never passes a junction the plan brakes for), for a
+higher one the speed the curvature at the plan's rows allows (centripetal acceleration, a
+step's chord error), the stop included. The joints' velocity and acceleration along it are
+predicted from the plan's joints (dq/ds, d2q/ds2) within ``JOINT_MARGIN`` of their limits (the
+planning process caps an override the joints cannot follow). Each row is checked before the
+take-over as the core planner checks every sample (tangential acceleration, jerk, centripetal
+acceleration ``v^2 kappa``, the chord error of each step) at u's first guess
+(:class:`HermiteU`), with a 1e-6 margin on the u-dependent limits; batch by batch, before the
+streamer can take them, u is refined on the arc length, the rows are checked again there, and
+their joints are solved (from the plan's joints interpolated at their s) and checked as the
+planning process checks them (robot.ik.check_continuation: position, velocity, acceleration,
+manipulability). The first batch is made at once, the rest on a thread of their own, a few
+ahead of the stream; once the rows reach ``ask_index`` the planning process re-times the job
+from that row's state (ChunkFeed.ask_after) and its chunks replace the bridge's rest when they
+come. Where no bridge fits, :func:`bridge_in_node` returns None and the caller re-times through
+the planning process as for any change.
 """
 from __future__ import annotations
 
@@ -43,8 +54,11 @@ __all__ = ["BridgeRows", "BridgeStart", "bridge_in_node", "warm_up", "BRIDGE_AFT
 BRIDGE_AFTER = 150
 MIN_AFTER = 40                 # fewer than this: no bridge (the rows ahead are too few)
 BRIDGE_AHEAD = 40              # rows solved ahead of the stream once the process is asked
+BRIDGE_BATCH = 20              # rows per batch after the first (ros.stream_hold.FIRST_BATCH)
 _SPEED_TOLERANCE = 1e-6        # of the feedrate: v(s) <= v_old(s) + this (interpolated v_old)
 _LIMIT_TOLERANCE = 1e-9        # core.verify.LIMIT_TOLERANCE
+JOINT_MARGIN = 0.8             # of the joints' velocity and acceleration limits, predicted
+_CHECK_MARGIN = 1e-6           # of each limit, kept free where the bridge is decided (at u's first guess)
 
 
 @dataclass(frozen=True)
@@ -61,6 +75,7 @@ class BridgeStart:
     ask_index: int
     u: float
     kept: int = 0                  # the plan's own rows it starts with (below the cap already)
+    v_to: float = 0.0              # the speed the change goes to [document units]
     lead: int = 0
     setup_s: float = 0.0
     tries: int = 1
@@ -83,13 +98,14 @@ class BridgeProfile:
         self.j = np.diff(np.concatenate([[a0], self.a])) / PERIOD      # piecewise-constant jerk
         self.n = self.s.size
         self.cruise_from = self.kept + self.change                     # the first cruise row
+        self.v_to = float(v_cap)
 
 
 class HermiteU:
     """u(s) [document units] between the running plan's rows: the cubic Hermite interpolant of
-    their (s, u) with du/ds = 1 / |C'(u)| as Newton's first guess on the arc length from the row
-    before (core.arclength.u_of_s_near, to 1e-12 of the length: the interpolant alone is off by
-    up to ~1e-6 where the rows are close and |C'| changes fast)."""
+    their (s, u) with du/ds = 1 / |C'(u)| (:meth:`guess`: off by up to ~1e-6 of the length
+    unit where the rows are close and |C'| changes fast), refined by Newton on the arc length
+    from the row before (:meth:`refine`, core.arclength.u_of_s_near, to 1e-12 of the length)."""
 
     def __init__(self, curve, u: np.ndarray, s: np.ndarray):
         keep = np.concatenate([[True], np.diff(s) > 0.0])     # (rows at rest repeat their s)
@@ -97,17 +113,27 @@ class HermiteU:
         self.du = 1.0 / curve.speed(self.u, extrapolate=True)
         self.total_length = float(self.s[-1])
 
-    def u_of_s(self, s) -> np.ndarray:
+    def _row(self, s: np.ndarray) -> np.ndarray:
+        return np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.s.size - 2)
+
+    def guess(self, s) -> np.ndarray:
         s = np.atleast_1d(np.asarray(s, float))
-        j = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.s.size - 2)
+        j = self._row(s)
         h = self.s[j + 1] - self.s[j]
         t = (s - self.s[j]) / h
         t2, t3 = t * t, t * t * t
         u = ((2 * t3 - 3 * t2 + 1) * self.u[j] + (t3 - 2 * t2 + t) * h * self.du[j]
              + (-2 * t3 + 3 * t2) * self.u[j + 1] + (t3 - t2) * h * self.du[j + 1])
+        return np.clip(u, 0.0, 1.0)
+
+    def refine(self, s, guess) -> np.ndarray:
         from nurbs_interp_ros.core.arclength import u_of_s_near
-        return u_of_s_near(self.curve, self.u[j], self.s[j], s, 1e-12 * max(self.total_length, 1.0),
-                           guess=np.clip(u, 0.0, 1.0))
+        s = np.atleast_1d(np.asarray(s, float))
+        j = self._row(s)
+        return u_of_s_near(self.curve, self.u[j], self.s[j], s, 1e-12 * max(self.total_length, 1.0), guess=guess)
+
+    def u_of_s(self, s) -> np.ndarray:
+        return self.refine(s, self.guess(s))
 
 
 def _velocity_change(s0, v0, a0, v1, lim):
@@ -132,41 +158,67 @@ def _velocity_change(s0, v0, a0, v1, lim):
 
 class BridgeRows:
     """The bridge's rows for ros.stream_hold._hand_on: ``n``, ``targets`` (n, 3) [m, base],
-    ``solve(i)`` (IK warm-started from the row before) and their feed rows; u(s) from the
-    running plan's rows (:class:`HermiteU`)."""
+    ``solve(i)`` (IK warm-started from the row before) and their feed rows. u(s) from the
+    running plan's rows (:class:`HermiteU`): its first guess for every row at once (for the
+    checks that decide the bridge, :meth:`violation` with a margin), refined batch by batch
+    before the rows are solved (:meth:`prepare`, which checks them again at the refined u)."""
 
-    def __init__(self, job, profile: BridgeProfile, table: HermiteU, u_before: float, ik, placement, q0):
+    def __init__(self, job, profile: BridgeProfile, table: HermiteU, u_before: float, ik, placement, q0, i0: int,
+                 joints=None):
         import pinocchio as pin
-
-        from nurbs_interp_ros.robot.curve import to_base
-        self.job, self.p, self.ik, self.n = job, profile, ik, profile.n
-        self.u = table.u_of_s(profile.s)
-        self.points = job.plan.curve(self.u)
-        self.targets = to_base(self.points, job.scale, placement)
-        self.u_before = float(u_before)
+        self.job, self.p, self.ik, self.n, self.table, self.placement = job, profile, ik, profile.n, table, placement
+        self.u = table.guess(profile.s)
+        self.targets = self._targets(self.u)
+        self.u_before, self.i0 = float(u_before), int(i0)
         self.q_prev, self._se3 = np.array(q0, float), pin.SE3
+        self._joints = joints                  # (s, q, dq/ds) of the plan's rows: the IK's first guesses
+        self._guess = np.empty((self.n, len(q0)))
 
-    def violation(self, lim, i0: int) -> str | None:
-        """The first limit a row exceeds (core.verify's checks of every sample), or None."""
+    def _targets(self, u):
+        from nurbs_interp_ros.robot.curve import to_base
+        return to_base(self.job.plan.curve(u), self.job.scale, self.placement)
+
+    def violation(self, lim, b: int = 0, e: int | None = None, margin: float = 0.0):
+        """The first of rows b .. e - 1 over a limit (core.verify's checks of every sample;
+        ``margin``: a fraction of each limit kept free) as (row, name, value, limit), or None."""
         from nurbs_interp_ros.core.verify import centripetal_acceleration, chord_errors, sample_curvature
-        p, tol = self.p, 1.0 + _LIMIT_TOLERANCE
-        kappa = sample_curvature(self.job.plan.curve, self.u)
-        chord = chord_errors(self.job.plan.curve, np.concatenate([[self.u_before], self.u]))
-        checks = (("tangential acceleration", np.abs(p.a), lim.max_tangential_acceleration),
-                  ("jerk", np.abs(p.j), lim.max_jerk),
-                  ("centripetal acceleration", centripetal_acceleration(p.v, kappa, lim.feedrate),
-                   lim.max_centripetal_acceleration),
-                  ("chord error", chord, lim.chord_error))
-        for name, value, limit in checks:
-            bad = np.flatnonzero(~(value <= limit * tol))
+        e = self.n if e is None else e
+        p, tol, curve = self.p, 1.0 + _LIMIT_TOLERANCE, self.job.plan.curve
+        u = self.u[b:e]
+        kappa = sample_curvature(curve, u)
+        chord = chord_errors(curve, np.concatenate([[self.u[b - 1] if b else self.u_before], u]))
+        checks = (("tangential acceleration", np.abs(p.a[b:e]), lim.max_tangential_acceleration, 0.0),
+                  ("jerk", np.abs(p.j[b:e]), lim.max_jerk, 0.0),          # (u-dependent: with the margin)
+                  ("centripetal acceleration", centripetal_acceleration(p.v[b:e], kappa, lim.feedrate),
+                   lim.max_centripetal_acceleration, margin),
+                  ("chord error", chord, lim.chord_error, margin))
+        for name, value, limit, free in checks:
+            bad = np.flatnonzero(~(value <= limit * tol * (1.0 - free)))
             if bad.size:
                 k = int(bad[0])
-                return f"setpoint {i0 + k}: {name} {value[k]:.6g} > {limit:.6g}"
+                return b + k, name, float(value[k]), float(limit)
         return None
 
+    def prepare(self, b: int, e: int) -> None:
+        """Rows b .. e - 1 at u refined on the arc length, checked again there (PlanRejected
+        if one is over a limit: the job stops on its path before it)."""
+        from nurbs_interp_ros.robot.ik import PlanRejected
+        self.u[b:e] = self.table.refine(self.p.s[b:e], self.u[b:e])
+        self.targets[b:e] = self._targets(self.u[b:e])
+        if self._joints is not None:
+            self._guess[b:e] = _hermite(*self._joints, self.p.s[b:e])
+        bad = self.violation(self.job.doc.limits, b, e)
+        if bad is not None:
+            k, name, value, limit = bad
+            raise PlanRejected(self.i0 + k, (self.i0 + k) * PERIOD, None, f"{name} (the override's bridge)",
+                               value, limit)
+
     def solve(self, i: int):
+        """Row i's IK from the plan's joints interpolated at its s (the plan's rows are 1 ms
+        apart: within the IK's tolerance or a Newton step of it), else from the row before."""
         from .setpoints import solve_on_path
-        res = solve_on_path(self.ik, self._se3(self.job.rotation, self.targets[i]), self.q_prev)
+        q0 = self._guess[i] if self._joints is not None else self.q_prev
+        res = solve_on_path(self.ik, self._se3(self.job.rotation, self.targets[i]), q0)
         self.q_prev = res.q
         sc, p = self.job.scale, self.p
         return res, np.array([self.u[i], p.s[i] * sc, p.v[i] * sc, p.a[i] * sc, p.j[i] * sc])
@@ -181,30 +233,30 @@ def bridge_in_node(feed, ik, robot, robot_cfg, feed_scale: float, process_lead: 
     next batch). Returns (BridgeStart, the thread solving its batches), or None if no bridge
     fits (the caller re-times through the planning process)."""
     estimate = estimate if estimate is not None else SetupEstimate()
-    out = take_over_ahead(feed, estimate, lambda i0, f1, q1, blocks, lead: _make(
-        feed, ik, robot_cfg.placement, feed_scale, i0, f1, q1, blocks, max(process_lead - lead, 1)))
+    out = take_over_ahead(feed, estimate, lambda i0, f1, q1, ahead, lead: _make(
+        feed, ik, robot, robot_cfg, feed_scale, i0, f1, q1, ahead, max(process_lead - lead, 1)))
     if out is None:
         return None
     (rows, ask_off), (i0, gen, (q1, f1), q2, _), lead, took, tries, t0 = out
     start = BridgeStart(index=i0, gen=gen, setpoints=rows.p.change, rows=rows.n, ask_index=i0 + ask_off,
-                        u=float(f1[0]), kept=rows.p.kept, lead=lead, setup_s=took, tries=tries)
+                        u=float(f1[0]), kept=rows.p.kept, v_to=rows.p.v_to, lead=lead, setup_s=took, tries=tries)
     if previous is not None:
         previous.join()
     if started is not None:
         started(start)
     steps = _hand_on(feed, rows, i0, (q2, q1), robot, robot_cfg.limits,
-                     lambda: estimate.seen(time.perf_counter() - t0), gen=gen)
+                     lambda: estimate.seen(time.perf_counter() - t0), gen=gen, batch=BRIDGE_BATCH)
 
     def run():                                 # the rest, a few ahead of the stream
         try:
             asked = False
             for done in steps:                 # rows 0 .. done - 1 are out
-                if not asked and done > ask_off:
-                    asked = True
-                    if feed.ask_after(i0 + ask_off, feed_scale, gen) is None:
-                        feed.ask_after(i0 + done - 1, feed_scale, gen)     # (the stream got there first)
+                if not asked and done > ask_off:   # (the stream got there first: at the last row out)
+                    asked = any(feed.ask_after(i, feed_scale, gen) is not None
+                                for i in (i0 + ask_off, i0 + done - 1))
                 if asked and not feed.wait_room(gen, BRIDGE_AHEAD):
                     return                     # replaced
+
         except Exception as exc:  # noqa: BLE001 - PlanRejected: a problem; else a bug (its traceback)
             feed.fail(exc)
     try:
@@ -217,7 +269,7 @@ def bridge_in_node(feed, ik, robot, robot_cfg, feed_scale: float, process_lead: 
     return start, thread
 
 
-def warm_up(feed, placement, estimate: SetupEstimate | None = None, lead: int = 50) -> None:
+def warm_up(feed, robot_cfg, estimate: SetupEstimate | None = None, lead: int = 50) -> None:
     """Make (and drop) bridges to half the feedrate from the feed's rows, so that the first one
     asked for does not pay for first calls (imports, Ruckig, the curve's evaluators); the second
     one's set-up time goes into ``estimate`` (the first bridge's lead)."""
@@ -226,53 +278,127 @@ def warm_up(feed, placement, estimate: SetupEstimate | None = None, lead: int = 
         if seen is None:
             return
         t0 = time.perf_counter()
-        i0, _, (q1, f1), _, blocks = seen
-        made = _make(feed, None, placement, 0.5, i0, f1, q1, blocks, 20)
+        i0, _, (q1, f1), _, ahead = seen
+        made = _make(feed, None, None, robot_cfg, 0.5, i0, f1, q1, ahead, 20)
     if made is not None and estimate is not None:
         estimate.seen(time.perf_counter() - t0)
 
 
-def _make(feed, ik, placement, feed_scale: float, i0: int, f1, q1, blocks, ask_want: int):
+def _make(feed, ik, robot, robot_cfg, feed_scale: float, i0: int, f1, q1, ahead, ask_want: int):
     """(BridgeRows from curve setpoint i0 on, the row index the planning process is asked to
-    re-time after), or None where no bridge fits (see the module docstring)."""
+    re-time after), or None where no bridge fits (see the module docstring). ``ahead``: the
+    feed's rows [(k0, feed rows, q)]; ``robot`` None: no joint prediction (a warm-up)."""
     job = feed.job
     lim, sc = job.doc.limits, job.scale
-    old = np.concatenate([f[max(i0 - 1 - k0, 0):] for k0, f in blocks if k0 + len(f) >= i0]) / [1, sc, sc, sc, sc]
+    keep = [(max(i0 - 1 - k0, 0), f, q) for k0, f, q in ahead if k0 + len(f) >= i0]
+    old = np.concatenate([f[m:] for m, f, _ in keep]) / [1, sc, sc, sc, sc]
     s_old, v_old, a_old = old[:, 1], old[:, 2], old[:, 3]
     v_cap = float(feed_scale) * lim.feedrate
     tol = _SPEED_TOLERANCE * lim.feedrate
+    if feed_scale < feed.scale_streamed:       # no faster than the plan (its junctions ahead)
+        return _make_at(job, ik, robot, robot_cfg, i0, f1, q1, keep, old, v_cap, v_old + tol, ask_want)
+    # faster: only below what the curvature allows (centripetal acceleration, a step's chord error
+    # ~ kappa L^2 / 8), towards the new cap or, where a stop from it would not fit, part of the way
+    # (the planning process's re-timing goes on from there to the cap)
+    ceiling = _curvature_speed(job.plan.curve, old[:, 0], lim)
+    for part in (1.0, 0.5):
+        v_to = v_old[0] + part * (v_cap - v_old[0])
+        if v_to > v_old[0] + tol:
+            made = _make_at(job, ik, robot, robot_cfg, i0, f1, q1, keep, old, v_to, ceiling, ask_want, 5)
+            if made is not None:
+                return made
+    return None
 
-    def below_plan(s, v):
-        return bool(np.all(v <= np.interp(s, s_old, v_old) + tol))
+
+def _make_at(job, ik, robot, robot_cfg, i0: int, f1, q1, keep, old, v_cap: float, ceiling, ask_want: int,
+             tries: int = 20):
+    """The bridge to the cruise speed ``v_cap`` below ``ceiling`` (per row of ``old``, the plan's
+    rows [document units]) departing from one of the first ``tries`` candidate rows, or None (_make)."""
+    lim = job.doc.limits
+    s_old, v_old, a_old = old[:, 1], old[:, 2], old[:, 3]
+    tol = _SPEED_TOLERANCE * lim.feedrate
+    q_old = np.concatenate([q[m:] for m, _, q in keep])
+
+    def below(s, v):
+        return bool(np.all(v <= np.interp(s, s_old, ceiling)))
     stop = None
-    for r in _departures(v_old, a_old, v_cap, tol):
+    for r in _departures(v_old, a_old, v_cap, tol, tries):
         change = _velocity_change(s_old[r], v_old[r], a_old[r], v_cap, lim)
-        if not below_plan(change[0], change[1]):
-            continue                           # faster than the plan within the change
+        if not below(change[0], change[1]):
+            continue                           # faster than allowed within the change
         stop = stop or _velocity_change(0.0, v_cap, 0.0, 0.0, lim)
         cruise_from = r + change[0].size
-        ask_off = max(cruise_from - 1, ask_want)
-        least, cruise = ask_off - cruise_from + 1 + MIN_AFTER, ask_off - cruise_from + 1 + BRIDGE_AFTER
+        ask_off = max(cruise_from - 1, ask_want)   # (at a = 0: a transition from the change's middle may not exist)
+        least = max(0, ask_off + 1 + MIN_AFTER - cruise_from)
+        cruise = max(least, ask_off + 1 + BRIDGE_AFTER - cruise_from)
         s_cf = change[0][-1] if change[0].size else s_old[r]
         s_cruise = s_cf + v_cap * PERIOD * np.arange(1, cruise + 1)
-        slower = np.flatnonzero(v_cap > np.interp(s_cruise, s_old, v_old) + tol)
-        cruise = min(cruise, int(slower[0]) if slower.size else cruise)   # the cruise below the plan
+        slower = np.flatnonzero(v_cap > np.interp(s_cruise, s_old, ceiling))
+        cruise = min(cruise, int(slower[0]) if slower.size else cruise)   # the cruise below the ceiling
         while cruise >= least and not (
                 s_cf + cruise * v_cap * PERIOD + stop[0][-1] <= s_old[-1]
-                and below_plan(s_cf + cruise * v_cap * PERIOD + stop[0], stop[1])):
-            cruise -= 10                       # its stop earlier: within the rows, below the plan
+                and below(s_cf + cruise * v_cap * PERIOD + stop[0], stop[1])):
+            cruise -= 10                       # its stop earlier: within the rows, below the ceiling
         if cruise < least:
             return None
         prefix = (s_old[1:r + 1], v_old[1:r + 1], a_old[1:r + 1])
         profile = BridgeProfile(a_old[0], prefix, change, v_cap, cruise, stop, s_cf)
-        rows = BridgeRows(job, profile, HermiteU(job.curve, old[:, 0], s_old), float(f1[0]), ik, placement, q1)
-        if rows.violation(lim, i0) is not None:
-            return None                        # (below the plan, yet over a limit between its samples)
+        w = min(int(np.searchsorted(s_old, profile.s[-1], side="right")) + 2, s_old.size)   # the rows it spans
+        joints = _joint_slopes(s_old[:w], q_old[:w])
+        if robot is not None and (joints is None or not _joints_follow(profile, *joints, robot, robot_cfg.limits)):
+            return None                        # (the planning process caps such an override)
+        rows = BridgeRows(job, profile, HermiteU(job.curve, old[:w, 0], s_old[:w]), float(f1[0]), ik,
+                          robot_cfg.placement, q1, i0, joints)
+        if rows.violation(lim, margin=_CHECK_MARGIN) is not None:
+            return None                        # (below the ceiling, yet over a limit between its samples)
         return rows, ask_off
     return None
 
 
-def _departures(v, a, v_cap: float, tol: float, tries: int = 40, stride: int = 4):
+def _hermite(s: np.ndarray, y: np.ndarray, dy: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The cubic Hermite interpolant of rows y (N, m) with slopes dy at strictly increasing s, at x."""
+    j = np.clip(np.searchsorted(s, x, side="right") - 1, 0, s.size - 2)
+    h = (s[j + 1] - s[j])[:, None]
+    t = (x - s[j])[:, None] / h
+    t2, t3 = t * t, t * t * t
+    return ((2 * t3 - 3 * t2 + 1) * y[j] + (t3 - 2 * t2 + t) * h * dy[j]
+            + (-2 * t3 + 3 * t2) * y[j + 1] + (t3 - t2) * h * dy[j + 1])
+
+
+def _curvature_speed(curve, u: np.ndarray, lim) -> np.ndarray:
+    """The speed the curvature at the plan's rows allows (document units): centripetal
+    acceleration, and a step's chord error ~ kappa (v T)^2 / 8; the bridge's own rows are then
+    checked exactly (BridgeRows.violation)."""
+    from nurbs_interp_ros.core.verify import sample_curvature
+    kappa = np.maximum(sample_curvature(curve, u), 1e-300)
+    return np.minimum(np.sqrt(lim.max_centripetal_acceleration / kappa),
+                      np.sqrt(8.0 * lim.chord_error / kappa) / lim.period)
+
+
+def _joint_slopes(s_old: np.ndarray, q_old: np.ndarray):
+    """(s, q, dq/ds) of the plan's rows where s increases (rows at rest repeat their s), or None
+    if fewer than 3."""
+    keep = np.concatenate([[True], np.diff(s_old) > 0.0])
+    s, q = s_old[keep], q_old[keep]
+    return None if s.size < 3 else (s, q, np.gradient(q, s, axis=0))
+
+
+def _joints_follow(profile: BridgeProfile, s: np.ndarray, q: np.ndarray, d1: np.ndarray, robot, limits) -> bool:
+    """Joint velocity dq/ds v and acceleration d2q/ds2 v^2 + dq/ds a along the bridge, from the
+    plan's joints at its rows, within JOINT_MARGIN of the limits (the rows are then checked
+    batch by batch, robot.ik.check_continuation)."""
+    d2 = np.gradient(d1, s, axis=0)
+    sp = np.clip(profile.s, s[0], s[-1])
+    d1 = np.column_stack([np.interp(sp, s, d1[:, k]) for k in range(q.shape[1])])
+    d2 = np.column_stack([np.interp(sp, s, d2[:, k]) for k in range(q.shape[1])])
+    v, a = profile.v[:, None], profile.a[:, None]           # (q per document unit of s: rad/s)
+    vmax = robot.velocity_limit * limits.velocity_scale
+    amax = np.asarray(limits.acceleration, float)
+    return bool(np.all(np.abs(d1 * v) <= JOINT_MARGIN * vmax)
+                and np.all(np.abs(d2 * v * v + d1 * a) <= JOINT_MARGIN * amax))
+
+
+def _departures(v, a, v_cap: float, tol: float, tries: int = 20, stride: int = 4):
     """Rows of the plan (0: the one before the bridge) a velocity change to ``v_cap`` may start
     from: the first, then every ``stride``-th, leaving out those decelerating below the cap
     (towards a slower junction: the plan goes on below it there)."""

@@ -158,19 +158,19 @@ def _stop(feed, ik, placement, i0: int, f1, q1, blocks):
     """The PathStop from curve setpoint i0 - 1 (feed row ``f1``, joints ``q1``) through u(s) on
     the feed's rows (:class:`RowTable`), or on a table of the curve (ChunkFeed.path_stop) where
     it would end beyond them; None if it passes the curve's end."""
-    rows = np.concatenate([f[max(i0 - 1 - k0, 0):] for k0, f in blocks if k0 + len(f) >= i0])
+    rows = np.concatenate([f[max(i0 - 1 - k0, 0):] for k0, f, _ in blocks if k0 + len(f) >= i0])
     table = RowTable(feed.job.curve, rows[:, 0], rows[:, 1] / feed.job.scale)
     stop = feed.path_stop(ik, placement, feed.start + i0, f1, q1, table)   # (u(s) only if it fits)
     return stop if stop is not None else feed.path_stop(ik, placement, feed.start + i0, f1, q1)
 
 
-def _hand_on(feed, stop, i0: int, before: tuple, robot, limits, first_out, gen=None):
+def _hand_on(feed, stop, i0: int, before: tuple, robot, limits, first_out, gen=None, batch: int = HOLD_BATCH):
     """Solve, check and hand the stop's setpoints to ``feed`` batch by batch (the first of
     FIRST_BATCH; ``first_out()`` once it is out); each batch's last row waits for its successor
     (its acceleration check and its central-difference qd). The first check covers setpoint
     i0 - 1 too: its acceleration with the stop's first setpoint after it. ``stop``: a
-    ros.setpoints.PathStop, or rows with the same ``n``, ``solve``, ``targets`` and ``ik``
-    (ros.stream_bridge); with ``gen`` the rows go only while that generation is streamed. A
+    ros.setpoints.PathStop, or rows with the same ``n``, ``solve``, ``targets``, ``ik`` and a
+    ``prepare(b, e)`` before rows b .. e - 1 are solved (ros.stream_bridge); with ``gen`` the rows go only while that generation is streamed. A
     generator: it yields the rows handed on so far after each batch (the caller may go on with
     the rest on another thread)."""
     from nurbs_interp_ros.robot.ik import PlanRejected, check_continuation
@@ -178,12 +178,15 @@ def _hand_on(feed, stop, i0: int, before: tuple, robot, limits, first_out, gen=N
     if n == 0:                                 # at rest already: held at i0 - 1
         feed.append_rows(None, held=True)
         return
+    prepare = getattr(stop, "prepare", None)   # (the bridge's rows: u refined and checked per batch)
     q = np.empty((n, 6))
     man = np.empty(n)
     rows = np.empty((n, 5))
     done, e = 0, 0                             # rows handed on, rows solved
     while done < n:
-        b, e = e, min(e + (FIRST_BATCH if e == 0 else HOLD_BATCH), n)
+        b, e = e, min(e + (FIRST_BATCH if e == 0 else batch), n)
+        if prepare is not None:
+            prepare(b, e)
         for i in range(b, e):
             res, rows[i] = stop.solve(i)
             if not res.converged:

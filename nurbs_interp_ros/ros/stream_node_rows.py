@@ -21,7 +21,7 @@ class NodeRows:
 
     def peek(self, lead: int):
         """For a stop after curve setpoint i - 1, ``lead`` ahead of the last one read: (i, generation,
-        (q, feed row) of i - 1, q of i - 2, the feed blocks [(k0, rows)]); None if held, in
+        (q, feed row) of i - 1, q of i - 2, the rows ahead [(k0, feed rows, q)]); None if held, in
         trouble, the rows end before i, or the complete plan within a stop's horizon of it."""
         with self._cv:
             i = self._read + 1 + max(int(lead), 1)
@@ -30,7 +30,7 @@ class NodeRows:
                 return None
             q1, _, _, f1 = self._row(i - 1)
             return (i, self._gen, (q1.copy(), f1.copy()), self._row(i - 2)[0].copy(),
-                    [(r[0], r[4]) for r in self._rows])
+                    [(r[0], r[4], r[1]) for r in self._rows])
 
     def take_over(self, i: int, gen_seen: int) -> int | None:
         """From curve setpoint i on, the node's own rows (:meth:`append_rows`): the rows after i - 1,
