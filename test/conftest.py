@@ -30,7 +30,7 @@ NO_PINOCCHIO = os.environ.get("NURBS_NO_PINOCCHIO", "") == "1"
 PINOCCHIO_MODULES = ("test_robot_kinematics.py", "test_robot_plan.py", "test_robot_sim.py",
                      "test_robot_xb7.py", "test_robot_stream_ik.py", "test_stream_job.py",
                      "test_node_errors.py", "test_robot_job.py", "test_stream_override.py",
-                     "test_stream_hold.py", "test_stream_bridge.py")
+                     "test_stream_hold.py", "test_stream_bridge.py", "test_feed_control.py")
 collect_ignore = list(PINOCCHIO_MODULES) if NO_PINOCCHIO else []
 
 
