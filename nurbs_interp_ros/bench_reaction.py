@@ -16,7 +16,7 @@ without DDS. At fixed curve setpoints of the butterfly a re-timing is asked for 
 * ``reaction_ms``: request -> the first re-timed row read (published) by the 1 kHz reader: the
   message-to-first-changed-setpoint time.
 
-A lower override is made as planner_node makes it where it fits (``by`` node: ros.stream_bridge,
+An override change is made as planner_node makes it where it fits (``by`` node: ros.stream_bridge,
 in a thread of its own; ``plan_ms`` its set-up), else through the planning process. The hold
 (feed scale 0) is made as planner_node makes it (``by`` node: ros.stream_hold, in a
 thread of its own as the node's executor runs it, while the reader reads): ``plan_ms`` is then
@@ -56,7 +56,7 @@ def _hold(feed, waiting, tools, resume_scale: float) -> None:
 
 
 def _bridge(feed, waiting, tools, scale: float, fallback) -> None:
-    """A lower override as planner_node's executor makes it (ros.stream_bridge, a thread beside
+    """An override change as planner_node's executor makes it (ros.stream_bridge, a thread beside
     the reader); where no bridge fits, ``fallback()`` re-times through the planning process."""
     from .ros.stream_bridge import bridge_in_node
     ik, robot, cfg, estimate = tools
@@ -107,7 +107,7 @@ def _run(doc, planner_cfg, robot_cfg, tools, bridge_tools) -> list[dict]:
                 else:
                     waiting = {"scale": scale, "index": None, "t": t_req, "gen": None, "by": "node",
                                "n_events": len(events), "rows": None}
-                    if 0.0 < scale < feed.scale_streamed:   # lower: made in the node where it fits
+                    if 0.0 < scale != feed.scale_streamed:  # made in the node where it fits
                         _bridge(feed, waiting, bridge_tools, scale, lambda w=waiting, s=scale, k=k: by_process(w, s, k))
                     else:
                         by_process(waiting, scale, k)

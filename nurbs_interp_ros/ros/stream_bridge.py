@@ -234,7 +234,7 @@ def bridge_in_node(feed, ik, robot, robot_cfg, feed_scale: float, process_lead: 
     fits (the caller re-times through the planning process)."""
     estimate = estimate if estimate is not None else SetupEstimate()
     out = take_over_ahead(feed, estimate, lambda i0, f1, q1, ahead, lead: _make(
-        feed, ik, robot, robot_cfg, feed_scale, i0, f1, q1, ahead, max(process_lead - lead, 1)))
+        feed, ik, robot, robot_cfg, feed_scale, i0, f1, q1, ahead, max(process_lead - lead, 1)), feed_scale)
     if out is None:
         return None
     (rows, ask_off), (i0, gen, (q1, f1), q2, _), lead, took, tries, t0 = out

@@ -131,7 +131,7 @@ class RowTable:
         return u_of_s_near(self.curve, self.u[j], self.s[j], s, 1e-14 * max(self.total_length, 1.0))
 
 
-def take_over_ahead(feed, estimate: SetupEstimate, make):
+def take_over_ahead(feed, estimate: SetupEstimate, make, scale: float | None = None):
     """Peek ``estimate.lead()`` setpoints ahead (ChunkFeed.peek), ``make(i0, feed row and q of
     i0 - 1, blocks, lead)`` the node's rows from there (None: none fit), take the feed over at i0;
     again further ahead if the streamer got there first. (rows, (i0, the node's generation,
@@ -148,7 +148,7 @@ def take_over_ahead(feed, estimate: SetupEstimate, make):
         estimate.seen(took)
         if made is None:
             return None
-        gen = feed.take_over(i0, gen_seen)
+        gen = feed.take_over(i0, gen_seen, scale)
         if gen is not None:
             return made, (i0, gen, first, q2, blocks), lead, took, tries, t0
     return None

@@ -32,10 +32,11 @@ class NodeRows:
             return (i, self._gen, (q1.copy(), f1.copy()), self._row(i - 2)[0].copy(),
                     [(r[0], r[4], r[1]) for r in self._rows])
 
-    def take_over(self, i: int, gen_seen: int) -> int | None:
+    def take_over(self, i: int, gen_seen: int, scale: float | None = None) -> int | None:
         """From curve setpoint i on, the node's own rows (:meth:`append_rows`): the rows after i - 1,
         the planning process's chunks from now on (a generation of the node's, returned) and a
-        re-timing asked for go. None if i was read or the plan changed since :meth:`peek`."""
+        re-timing asked for go; ``scale``: the feed scale the node's rows stream at (None: as
+        before). None if i was read or the plan changed since :meth:`peek`."""
         with self._cv:
             if self.trouble or self._closed or self.held or i <= self._read + 2 or self._gen != gen_seen:
                 return None                            # (+ 2: time for the stop's first batch)
@@ -46,6 +47,8 @@ class NodeRows:
             self.spliced[self._gen] = i
             self._pending = self._deferred = self._tail = None
             self.done = False
+            if scale is not None:                      # (an override's bridge: its feed scale)
+                self.scale_streamed = float(scale)
             self._cv.notify_all()
             return self._gen
 
