@@ -91,3 +91,27 @@ def test_a_bridge_whose_re_timing_never_comes_holds_and_is_resumed_by_feed_hold_
     limits_at_every_row(butterfly_doc, node.rows)
     assert not feed.held                                       # resumed: it ended at u = 1 (check_rows)
     assert np.count_nonzero((v == 0.0) & (u > 0.0) & (u < 1.0)) >= 100   # at rest on the way, held
+
+
+def test_feed_override_0_is_a_stop_made_in_the_node_and_a_later_override_resumes(robot, butterfly_doc):
+    """feed_override 0 stops the job on its path as a hold made in the node does (``override``
+    by node, with its stop's length); it is no feed hold: the next override > 0 resumes it."""
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        node = Node(robot, job, feed)
+        node.read(900, pace=0.0)
+        wait_rows(feed, 1200)
+        node.ctl.on_override(types.SimpleNamespace(data=0.0))
+        (ov,) = node.states("override")
+        assert ov["by"] == "node" and ov["override"] == 0.0 and ov["stop_setpoints"] > 0
+        assert not node.ctl.hold and node.states("holding") == []
+        while not (feed.held and node.k > feed.held_index + 50):
+            assert node.read(1, pace=0.0)
+        node.ctl.on_override(types.SimpleNamespace(data=0.7))
+        while node.read(200):
+            pass
+        reactions = node.ctl.job_ended()
+    assert feed.trouble is None, feed.trouble
+    assert reactions[0]["by"] == "node" and reactions[0]["spliced_at"] == ov["index"] - 1
+    u, s, v = check_rows(butterfly_doc, robot, node.rows, [1.0])
+    limits_at_every_row(butterfly_doc, node.rows)
+    assert np.count_nonzero((v == 0.0) & (u > 0.0) & (u < 1.0)) >= 50      # at rest on the way

@@ -6,10 +6,11 @@
 setting). ``feed_hold`` (std_msgs/Bool): true stops the running job on its path (jerk-limited,
 the job stays alive, ``held`` with u and s); false resumes it from there at the current override.
 A hold is made by the node itself at once (ros.stream_hold: the stop along the path from a few
-setpoints ahead of the stream), and so is an override change where its bridge fits
-(ros.stream_bridge: the velocity change to the new cap from there, which the planning process's
-re-timing takes over); a hold it cannot make there (within a stop's horizon of the curve's end),
-a resume and an override change without a bridge re-time the running windowed job
+setpoints ahead of the stream), and so are feed_override 0 (the same stop, no feed hold: a later
+override resumes it) and an override change where its bridge fits (ros.stream_bridge: the
+velocity change to the new cap from there, which the planning process's re-timing takes over);
+a hold it cannot make there (within a stop's horizon of the curve's end), a resume and an
+override change without a bridge re-time the running windowed job
 (ros.stream_feed.ChunkFeed.retime: the planning process plans the rest again from a setpoint
 ahead of the stream, at least ``override.reaction_setpoints``). Tangential acceleration, jerk, centripetal acceleration and chord error keep the
 document's limits through every change; a joint velocity or acceleration problem found ahead of
@@ -88,8 +89,9 @@ class FeedControl:
             if self.hold and feed is not None and value > 0.0:
                 feed.prepare_resume(value)     # the resume planned ahead at the new value
             return
-        if (feed is not None and self.tools is not None and 0.0 < value != feed.scale_streamed
-                and self._bridge_in_node(job, feed, value, t_msg)):
+        if feed is not None and self.tools is not None and value != feed.scale_streamed and (
+                self._hold_in_node(job, feed, t_msg, override=True) if value == 0.0
+                else self._bridge_in_node(job, feed, value, t_msg)):
             return
         self._apply(job, feed, k, value, "override", t_msg)
 
@@ -113,26 +115,30 @@ class FeedControl:
             self.hold = hold
             self.status(job, "holding" if hold else "resumed", override=self.override)
 
-    def _hold_in_node(self, job, feed, t_msg: float) -> bool:
+    def _hold_in_node(self, job, feed, t_msg: float, override: bool = False) -> bool:
         """The hold as the node makes it, at once (ros.stream_hold); False where it cannot (a stop
-        that would pass the curve's end: the planning process's hold ends the job there)."""
+        that would pass the curve's end: the planning process's hold ends the job there).
+        ``override``: the stop of feed_override 0 (no feed hold: a later override resumes it)."""
         from .stream_hold import hold_in_node
         ik, robot, cfg = self._hold_tools()
 
         def started(start):                # (before the stop's first setpoint can go out)
             with self._lock:               # a re-timing asked for before is superseded by the hold
-                self.pending = {start.gen: {"kind": "hold", "requested": 0.0, "index": start.index - 1,
-                                            "t_msg": t_msg, "by": "node"}}
+                self.pending = {start.gen: {"kind": "override" if override else "hold", "requested": 0.0,
+                                            "index": start.index - 1, "t_msg": t_msg, "by": "node"}}
                 self._announce.clear()
-            self.hold = True
+            self.hold = self.hold or not override
         start = hold_in_node(feed, ik, robot, cfg, self._hold_setup, started)
         if start is None:
             return False
+        fields = dict(index=start.index, by="node", stop_setpoints=start.setpoints, lead=start.lead,
+                      setup_ms=round(start.setup_s * 1e3, 3), tries=start.tries)
+        if override:
+            self.status(job, "override", override=0.0, requested=0.0, **fields)
+            return True
         if self.override > 0.0:            # the resume, planned while the job holds (ros.stream_resume)
             feed.prepare_resume(self.override)
-        self.status(job, "holding", override=self.override, index=start.index, by="node",
-                    stop_setpoints=start.setpoints, lead=start.lead, setup_ms=round(start.setup_s * 1e3, 3),
-                    tries=start.tries)
+        self.status(job, "holding", override=self.override, **fields)
         return True
 
     def _bridge_in_node(self, job, feed, value: float, t_msg: float) -> bool:
