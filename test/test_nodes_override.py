@@ -223,3 +223,30 @@ def test_an_override_at_the_end_and_bad_values_refused_the_job_goes_on(system):
     assert len(refused) >= 3 and all("feed_override" in r["reason"] for r in refused[:3]), refused
     assert ">= 0" in refused[0]["reason"] and "NaN" in refused[1]["reason"] and "override.max" in refused[2]["reason"]
     override(col, 1.0)
+
+
+def test_override_zero_stops_on_the_path_and_a_later_override_resumes(system):
+    """feed_override 0 mid-curve: the stop is made in the node (``override`` by node), the job
+    comes to rest on the path and stays alive; 0.8 resumes it to the exact end (finish: the
+    limits at every setpoint, the path, u = 1)."""
+    col = system[0]
+    s0, k0, f0 = start(col, "ov-zero")
+    wait_feed(col, f0, 1200)
+    override(col, 0.0)
+    wait_override(col, "ov-zero", s0, 0)
+    with col.lock:
+        ov = [s for s in col.status[s0:] if s["job"] == "ov-zero" and s["state"] == "override"][-1]
+    assert ov["override"] == 0.0 and ov["by"] == "node", ov
+    end_wait = time.time() + 10
+    while time.time() < end_wait:              # at rest on the path for 0.3 s
+        with col.lock:
+            v = [r[2] for r in col.feed[-300:]]
+        if len(v) == 300 and max(v) == 0.0:
+            break
+        time.sleep(0.02)
+    assert max(v) == 0.0, "not at rest after feed_override 0"
+    override(col, 0.8)
+    end, statuses, feed = finish(col, "ov-zero", s0, k0, f0)
+    u, s, v, a, j = feed.T
+    assert np.count_nonzero((v == 0.0) & (u > 0.0) & (u < 1.0)) >= 300
+    print("\noverride 0 reactions [ms]:", [(r.get("by"), r["reaction_ms"]) for r in end.get("retimings", [])])
