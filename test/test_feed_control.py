@@ -47,15 +47,21 @@ class Node:
     def states(self, name):
         return [s for s in self.statuses if s["state"] == name]
 
+    def override_at(self, k: int, value: float) -> dict:
+        """Read up to curve setpoint k (300 more planned), send feed_override ``value``: its one
+        ``override`` status, made by the node."""
+        self.read(k - self.k, pace=0.0)
+        wait_rows(self.feed, k + 300)
+        self.ctl.on_override(types.SimpleNamespace(data=value))
+        (ov,) = self.states("override")
+        assert ov["by"] == "node" and ov["override"] == value and ov["index"] > k
+        return ov
+
 
 def test_a_lower_override_is_reported_as_made_by_the_node_with_its_reaction(robot, butterfly_doc):
     with job_feed(robot, butterfly_doc) as (job, feed):
         node = Node(robot, job, feed)
-        node.read(800, pace=0.0)
-        wait_rows(feed, 1100)
-        node.ctl.on_override(types.SimpleNamespace(data=0.5))
-        (ov,) = node.states("override")
-        assert ov["by"] == "node" and ov["override"] == 0.5 and ov["index"] > 800
+        ov = node.override_at(800, 0.5)
         while node.read(200):
             pass
         reactions = node.ctl.job_ended()
@@ -69,12 +75,9 @@ def test_a_lower_override_is_reported_as_made_by_the_node_with_its_reaction(robo
 def test_a_bridge_whose_re_timing_never_comes_holds_and_is_resumed_by_feed_hold_false(robot, butterfly_doc):
     with job_feed(robot, butterfly_doc) as (job, feed):
         node = Node(robot, job, feed)
-        node.read(1200, pace=0.0)
-        wait_rows(feed, 1500)
         real, asked = job.retime, []
         job.retime = lambda *a, **kw: asked.append(a)            # the planning process never answers
-        node.ctl.on_override(types.SimpleNamespace(data=0.4))
-        assert node.states("override")[0]["by"] == "node"
+        node.override_at(1200, 0.4)
         while not node.states("held"):
             assert node.read(1, pace=0.0)
         (holding,) = node.states("holding")
@@ -98,11 +101,8 @@ def test_feed_override_0_is_a_stop_made_in_the_node_and_a_later_override_resumes
     by node, with its stop's length); it is no feed hold: the next override > 0 resumes it."""
     with job_feed(robot, butterfly_doc) as (job, feed):
         node = Node(robot, job, feed)
-        node.read(900, pace=0.0)
-        wait_rows(feed, 1200)
-        node.ctl.on_override(types.SimpleNamespace(data=0.0))
-        (ov,) = node.states("override")
-        assert ov["by"] == "node" and ov["override"] == 0.0 and ov["stop_setpoints"] > 0
+        ov = node.override_at(900, 0.0)
+        assert ov["stop_setpoints"] > 0
         assert not node.ctl.hold and node.states("holding") == []
         while not (feed.held and node.k > feed.held_index + 50):
             assert node.read(1, pace=0.0)
