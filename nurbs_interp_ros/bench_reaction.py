@@ -58,8 +58,10 @@ def _hold(feed, waiting, tools, resume_scale: float) -> None:
 def _bridge(feed, waiting, tools, scale: float, fallback) -> None:
     """An override change as planner_node's executor makes it (ros.stream_bridge, a thread beside
     the reader); where no bridge fits, ``fallback()`` re-times through the planning process."""
+    from .robot.ik import PenIk
     from .ros.stream_bridge import bridge_in_node
-    ik, robot, cfg, estimate = tools
+    _, robot, cfg, estimate = tools
+    ik = PenIk(robot, cfg.ik)                  # (each bridge its own, as FeedControl makes them)
 
     def started(st):
         waiting.update(gen=st.gen, index=st.index - 1, setup_ms=1e3 * st.setup_s, tries=st.tries)

@@ -76,7 +76,9 @@ def ruckig_change(s0, v0, a0, v1, lim, n):
 def first_process_rows(feed, b):
     """The first curve setpoint of the planning process's rows after the bridge (its re-timing
     from the ask, or asked again later)."""
-    first = min(feed.spliced[g] for g in feed.spliced if g > b.gen)
+    later = [feed.spliced[g] for g in feed.spliced if g > b.gen]
+    assert later, f"the planning process's rows never came after the bridge ({feed.spliced}, {feed.trouble})"
+    first = min(later)
     assert first >= b.ask_index + 1
     return first
 
@@ -165,10 +167,14 @@ def test_a_hold_during_the_bridge_replaces_it(robot, butterfly_doc):
     bridge's rows, and a resume reaches the end."""
     rows = []
     with job_feed(robot, butterfly_doc) as (job, feed):
+        real, asked = job.retime, []
+        job.retime = lambda *a, **kw: asked.append(a)            # (held back: the bridge streams on)
         k, b = bridge_at(feed, rows, robot, 900, 0.6)
         k = read(feed, rows, k, 20, pace=0.001)
+        assert feed.streamed_gen == b.gen                        # the hold comes during the bridge
         h = hold_in_node(feed, PenIk(robot, CFG.ik), robot, CFG)
         assert h is not None and h.gen > b.gen
+        job.retime = real
         while not (feed.held and k > feed.held_index + 20):
             k = read(feed, rows, k, 1)
         assert feed.retime(k + 20, 1.0) == k + 20
@@ -252,3 +258,47 @@ def test_no_bridge_where_the_joints_would_not_follow(robot, butterfly_doc):
         tight = CFG.replace(limits={"acceleration": [0.1 * x for x in CFG.limits.acceleration]})
         assert _make(feed, None, robot, tight, 1.5, i0, f1, q1, ahead, 22) is None
         assert _make(feed, None, robot, tight, 0.5, i0, f1, q1, ahead, 22) is None
+
+
+def test_a_re_timing_after_the_bridges_take_over_is_not_undone_by_the_bridges_own_ask(robot, butterfly_doc):
+    """A change through the planning process right after a bridge (as FeedControl asks when no
+    second bridge fits): the bridge's thread does not ask over it, the job follows the later one."""
+    rows = []
+    lim, sc = butterfly_doc.limits, butterfly_doc.length_scale_to_m
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        k, b = bridge_at(feed, rows, robot, 800, 0.5)
+        assert feed.retime(k + 60, 0.7) == k + 60   # (beyond the bridge's rows yet: it waits for them)
+        k = read_until_spliced(feed, rows, k, b.gen, k + 2000)
+        read_to_end(feed, rows, k)
+    assert feed.trouble is None, feed.trouble
+    assert feed.bridge_asks == set() and feed.scale_streamed == 0.7
+    u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
+    limits_at_every_row(butterfly_doc, rows)
+    first = min(feed.spliced[g] for g in feed.spliced if g > b.gen)
+    assert np.all(v[first + 300:] <= 0.7 * lim.feedrate * sc * TOL) and np.max(v[first + 300:]) > 0.5 * lim.feedrate * sc
+
+
+def test_a_re_timing_that_comes_after_the_bridge_came_to_rest_leaves_it_held(robot, butterfly_doc):
+    """The planning process's answer to the bridge's ask comes only after the stream reached the
+    bridge's stop: the job stays held there (no re-timing from rest that would restart it by
+    itself); a resume then goes on to the exact end."""
+    rows, asked = [], []
+    with job_feed(robot, butterfly_doc) as (job, feed):
+        real = job.retime
+        job.retime = lambda *a, **kw: asked.append((a, kw))
+        k, b = bridge_at(feed, rows, robot, 1200, 0.4)
+        while not (feed.held and k > feed.held_index + 20):
+            k = read(feed, rows, k, 1)
+        job.retime = real
+        a, kw = asked[0]
+        real(*a, **kw)                                 # the late answer
+        wait_spliced(feed)
+        k = read(feed, rows, k, 300)
+        assert feed.held and feed.streamed_gen == b.gen and feed._pending is None
+        assert feed.retime(k + 20, 0.4) == k + 20
+        wait_spliced(feed)
+        read_to_end(feed, rows, k)
+    assert feed.trouble is None, feed.trouble
+    u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
+    limits_at_every_row(butterfly_doc, rows)
+    assert np.count_nonzero((v == 0.0) & (u > 0.0) & (u < 1.0)) >= 300

@@ -47,8 +47,7 @@ class FeedControl:
             raise ValueError(f"override.max: must be a finite number >= 0, got {maximum!r}")
         self.status, self.running, self.maximum, self.log = status, running, float(maximum), log
         self.tools, self._hold_ik = tools, None   # () -> (PenIk, RobotModel, RobotConfig): a hold in the node
-        self._bridge = None                       # the thread of the latest override bridge made in the node
-        self._bridge_gen = None                   # and the feed generation of its rows
+        self._bridge_gen = None                   # the feed generation of the latest override bridge's rows
         self.reaction = int(reaction_setpoints)
         if self.reaction < 1:
             raise ValueError(f"override.reaction_setpoints: must be >= 1, got {reaction_setpoints!r}")
@@ -109,6 +108,10 @@ class FeedControl:
             self.hold = hold                           # in the approach: joint space (in_approach)
             self.status(job, "holding" if hold else "resumed", override=self.override, approach=True)
             return
+        if hold and feed is not None and feed.held and not feed.trouble:
+            self.hold = True                           # at rest already (feed_override 0): held there
+            self.status(job, "holding", override=self.override, by="node", at_rest=True)
+            return
         if hold and feed is not None and self.tools is not None and self._hold_in_node(job, feed, t_msg):
             return
         if self._apply(job, feed, k, 0.0 if hold else self.override, "hold" if hold else "resume", t_msg):
@@ -152,12 +155,16 @@ class FeedControl:
                 self.pending = {start.gen: {"kind": "override", "requested": value, "index": start.index - 1,
                                             "t_msg": t_msg, "by": "node"}}
                 self._announce.clear()
-        made = bridge_in_node(feed, self._bridge_ik, self.tools()[1], self.tools()[2], value,
-                              feed.lead(value, self.reaction), self._bridge_setup, started, self._bridge)
+        from nurbs_interp_ros.robot.ik import PenIk
+        _, robot, cfg = self.tools()
+        made = bridge_in_node(feed, PenIk(robot, cfg.ik), robot, cfg, value,   # (an IK of its own: 38 us)
+                              feed.lead(value, self.reaction), self._bridge_setup, started)
         if made is None:
             return False
-        start, self._bridge = made
+        start, thread = made
         self._bridge_gen = start.gen
+        if thread is None:                 # its first batch failed a check: the job stops on its path
+            return True
         with self._lock:                   # (its first batch is out: the rest on its thread)
             if start.gen in self.pending:
                 self.pending[start.gen]["first_out_ms"] = round((time.perf_counter() - t_msg) * 1e3, 3)
@@ -182,7 +189,7 @@ class FeedControl:
             from .stream_hold import SetupEstimate
             _, robot, cfg = self.tools()
             self._hold_ik, self._hold_setup = PenIk(robot, cfg.ik), SetupEstimate()
-            self._bridge_ik, self._bridge_setup = PenIk(robot, cfg.ik), SetupEstimate()   # (a thread of its own)
+            self._bridge_setup = SetupEstimate()
         return (self._hold_ik, *self.tools()[1:])
 
     def _apply(self, job, feed, k: int, scale: float, kind: str, t_msg: float) -> bool:
@@ -264,7 +271,7 @@ class FeedControl:
             self._announce.clear()
             self.reactions = []
         self.hold, self.approach_hold, self.curve_start = False, None, int(curve_start)
-        self._bridge = self._bridge_gen = None     # (an earlier job's bridge ends with its feed)
+        self._bridge_gen = None                    # (an earlier job's bridge ends with its feed)
         if stream_job is None:
             return
         stream_job.listener = lambda kind, info: self.on_planning_event(job, kind, info)

@@ -53,12 +53,14 @@ __all__ = ["BridgeRows", "BridgeStart", "bridge_in_node", "warm_up", "BRIDGE_AFT
 # while in 170 ms): its chunks usually replace the bridge long before the stop at its end.
 BRIDGE_AFTER = 150
 MIN_AFTER = 40                 # fewer than this: no bridge (the rows ahead are too few)
-BRIDGE_AHEAD = 40              # rows solved ahead of the stream once the process is asked
+BRIDGE_AHEAD = 120             # rows solved ahead of the stream once the process is asked (a late
+                               # answer is asked for again within them: ChunkFeed._splice)
 BRIDGE_BATCH = 20              # rows per batch after the first (ros.stream_hold.FIRST_BATCH)
 _SPEED_TOLERANCE = 1e-6        # of the feedrate: v(s) <= v_old(s) + this (interpolated v_old)
 _LIMIT_TOLERANCE = 1e-9        # core.verify.LIMIT_TOLERANCE
 JOINT_MARGIN = 0.8             # of the joints' velocity and acceleration limits, predicted
-_CHECK_MARGIN = 1e-6           # of each limit, kept free where the bridge is decided (at u's first guess)
+_CHECK_MARGIN = 1e-3           # of each limit, kept free where the bridge is decided (at u's first
+                               # guess: the chord error there is off by up to ~6e-5 of the limit)
 
 
 @dataclass(frozen=True)
@@ -225,13 +227,14 @@ class BridgeRows:
 
 
 def bridge_in_node(feed, ik, robot, robot_cfg, feed_scale: float, process_lead: int,
-                   estimate: SetupEstimate | None = None, started=None, previous=None):
+                   estimate: SetupEstimate | None = None, started=None):
     """Slow the job of ``feed`` (a ChunkFeed) to ``feed_scale`` x the feedrate at once (see the
     module docstring). ``process_lead``: setpoints ahead of the stream the planning process
-    needs (ChunkFeed.lead); ``started(BridgeStart)`` is called once the bridge is decided;
-    ``previous``: the thread of an earlier bridge (joined after the take-over: it stops at its
-    next batch). Returns (BridgeStart, the thread solving its batches), or None if no bridge
-    fits (the caller re-times through the planning process)."""
+    needs (ChunkFeed.lead); ``ik``: a PenIk of this bridge's own (an earlier bridge's thread
+    may still solve its last batch); ``started(BridgeStart)`` is called once the bridge is
+    decided. Returns (BridgeStart, the thread solving its batches, or None if its first batch
+    failed: the job stops, ChunkFeed.fail), or None if no bridge fits (the caller re-times
+    through the planning process)."""
     estimate = estimate if estimate is not None else SetupEstimate()
     out = take_over_ahead(feed, estimate, lambda i0, f1, q1, ahead, lead: _make(
         feed, ik, robot, robot_cfg, feed_scale, i0, f1, q1, ahead, max(process_lead - lead, 1)), feed_scale)
@@ -240,8 +243,6 @@ def bridge_in_node(feed, ik, robot, robot_cfg, feed_scale: float, process_lead: 
     (rows, ask_off), (i0, gen, (q1, f1), q2, _), lead, took, tries, t0 = out
     start = BridgeStart(index=i0, gen=gen, setpoints=rows.p.change, rows=rows.n, ask_index=i0 + ask_off,
                         u=float(f1[0]), kept=rows.p.kept, v_to=rows.p.v_to, lead=lead, setup_s=took, tries=tries)
-    if previous is not None:
-        previous.join()
     if started is not None:
         started(start)
     steps = _hand_on(feed, rows, i0, (q2, q1), robot, robot_cfg.limits,
@@ -258,11 +259,11 @@ def bridge_in_node(feed, ik, robot, robot_cfg, feed_scale: float, process_lead: 
                     return                     # replaced
 
         except Exception as exc:  # noqa: BLE001 - PlanRejected: a problem; else a bug (its traceback)
-            feed.fail(exc)
+            feed.fail(exc, gen)                # (unless replaced: those rows never stream)
     try:
         next(steps, None)                      # the first batch now, before the stream gets there
     except Exception as exc:  # noqa: BLE001 - as in run()
-        feed.fail(exc)
+        feed.fail(exc, gen)
         return start, None
     thread = threading.Thread(target=run, name="override_bridge", daemon=True)
     thread.start()

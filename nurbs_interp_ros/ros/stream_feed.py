@@ -46,6 +46,7 @@ class ChunkFeed(NodeRows, HeldResume):
         self.spliced: dict[int, int] = {}   # generation -> its first curve setpoint index
         self.offsets: dict[int, int] = {}   # generation -> numbered this much later (_late_resume)
         self.prepared_gens: set[int] = set()  # generations of resumes prepared while held
+        self.bridge_asks: set[int] = set()    # generations asked for by an override's bridge (ask_after)
         self.retries = 0          # re-timings asked for again because the first came too late
         # per re-timing spliced in: where its time went [s] from the ask (planning process: in
         # the pipe, core plan, first chunk's IK + checks; back through the pipe to the splice)
@@ -128,7 +129,7 @@ class ChunkFeed(NodeRows, HeldResume):
                         t_in, prepared = time.monotonic(), "prepared" in self._pending
                         chunk = self._late_resume(chunk)
                         ask = self._splice(chunk)           # the re-timing asked for: in, or again
-                        if ask is None and not prepared:    # (a prepared one: asked long before)
+                        if ask is None and not prepared and gen == self._gen:   # (a prepared one: asked long before)
                             self._timed(getattr(chunk, "timing", None), t_in, gen)
                     elif self.offsets.get(gen):
                         chunk = shifted(chunk, self.offsets[gen])
@@ -345,6 +346,10 @@ class ChunkFeed(NodeRows, HeldResume):
         # too late: again, further ahead - 1.5 x what this one took (1 setpoint per ms), at least
         # twice as far; the next re-timings of this kind ask that far ahead too (lead)
         took = time.monotonic() - p["t"]
+        if self.held and p["gen"] in self.bridge_asks:    # an override's bridge ended at rest: it holds
+            self._pending = None                          # (feed_hold false resumes it, FeedControl)
+            self.latency_s[p["kind"]] = max(self.latency_s[p["kind"]], took)
+            return None
         lead = max(2 * p["lead"], int(1.5e3 * took) + 10)
         self.latency_s[p["kind"]] = max(self.latency_s[p["kind"]], took)
         j = self._read + lead         # (held: the held setpoint repeats up to there)

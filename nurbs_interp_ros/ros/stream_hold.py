@@ -90,7 +90,8 @@ def hold_in_node(feed, ik, robot, robot_cfg, estimate: SetupEstimate | None = No
                           lambda: estimate.seen(time.perf_counter() - t0), gen=gen):   # (a resume may come first)
             pass
     except Exception as exc:  # noqa: BLE001 - PlanRejected: a problem; else a bug (its traceback)
-        feed.fail(exc)                         # either way the streamer stops the job on its path
+        feed.fail(exc, gen)                    # either way the streamer stops the job on its path
+                                               # (unless a resume replaced the rows: they never stream)
     return start
 
 

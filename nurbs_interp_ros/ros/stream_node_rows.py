@@ -56,6 +56,7 @@ class NodeRows:
         """The node's own rows (k0, q, qd, pen, feed) after the last (or None); ``held``: at rest
         there. With ``gen``: only while that generation of the node's is streamed (False once a
         re-timing replaced it: the rows go)."""
+        ask = None
         with self._cv:
             if gen is not None and (self._gen != gen or self._closed):
                 return False
@@ -64,18 +65,27 @@ class NodeRows:
                 self._ready += len(rows[1])
             if held:
                 self._set_held()
+            d = self._deferred                 # a re-timing waiting for rows that far ahead (retime)
+            if d is not None and self._read + d["lead"] <= self._ready - 1:
+                self._deferred = None
+                ask = self._ask(self._read + d["lead"], d["scale"], d["lead"], d["gen"])
             self._cv.notify_all()
-            return True
+        if ask is not None:
+            self.job.retime(*ask)
+        return True
 
     def ask_after(self, i: int, scale: float, gen: int) -> int | None:
         """The planning process re-times the node's generation ``gen`` after its curve setpoint
         i (handed on already: the state and joints there are the node's) at ``scale``: its first
         chunk goes in after i (ChunkFeed._splice, asked again further ahead if late). None if
-        the streamer read i or ``gen`` is no longer streamed."""
+        the streamer read i, ``gen`` is no longer streamed, or a re-timing was asked for since
+        the take-over (it goes on: this one would undo it)."""
         with self._cv:
-            if self._gen != gen or self.trouble or self._closed or i <= self._read or i >= self._ready:
+            if (self._gen != gen or self._gen_asked != gen or self._deferred is not None or self.trouble
+                    or self._closed or i <= self._read or i >= self._ready):
                 return None
             ask = self._ask(i, float(scale), i - self._read)
+            self.bridge_asks.add(ask[2])
         self.job.retime(*ask)
         return i
 
@@ -98,10 +108,14 @@ class NodeRows:
                 self._cv.wait(0.05)
             return self._gen == gen and not (self.trouble or self._closed)
 
-    def fail(self, exc: Exception) -> None:
-        """A problem (robot.job.REJECTIONS) or a bug in making the node's own rows: the job stops."""
+    def fail(self, exc: Exception, gen: int | None = None) -> None:
+        """A problem (robot.job.REJECTIONS) or a bug in making the node's own rows: the job stops
+        (with ``gen``: only while that generation of the node's is streamed - rows that were
+        replaced never stream)."""
         from nurbs_interp_ros.robot.job import REJECTIONS
         with self._cv:
+            if gen is not None and self._gen != gen:
+                return
             self.problem, self.error = (exc, self.error) if isinstance(exc, REJECTIONS) else (self.problem, exc)
             self._cv.notify_all()
 
