@@ -58,6 +58,18 @@ def limits_at_every_row(doc, rows):
     return f
 
 
+def resume_to_the_end(doc, robot, feed, rows, k: int, scale: float):
+    """Resume a held feed after row k at ``scale``, read to the end; check_rows and every limit
+    at every row: (u, s, v)."""
+    assert feed.retime(k + 20, scale) == k + 20
+    wait_spliced(feed)
+    read_to_end(feed, rows, k)
+    assert feed.trouble is None, feed.trouble
+    out = check_rows(doc, robot, rows, [1.0])
+    limits_at_every_row(doc, rows)
+    return out
+
+
 def ruckig_change(s0, v0, a0, v1, lim, n):
     """Ruckig's velocity change from (s0, v0, a0) to v1 lasting n periods: s at 1 .. n periods."""
     from ruckig import ControlInterface, InputParameter, Ruckig, Trajectory
@@ -151,12 +163,7 @@ def test_without_the_planning_processs_answer_the_bridge_ends_at_rest_and_resume
         held = feed.held_index
         assert held == b.index + b.rows - 1
         job.retime = real
-        assert feed.retime(k + 20, 0.4) == k + 20
-        wait_spliced(feed)
-        read_to_end(feed, rows, k)
-    assert feed.trouble is None, feed.trouble
-    u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
-    limits_at_every_row(butterfly_doc, rows)
+        u, s, v = resume_to_the_end(butterfly_doc, robot, feed, rows, k, 0.4)
     assert v[held] == 0.0 and np.ptp(s[held:held + 50]) == 0.0       # at rest, held
     assert np.all(v[b.index + b.setpoints:] <= 0.4 * lim.feedrate * sc * TOL)
 
@@ -295,10 +302,5 @@ def test_a_re_timing_that_comes_after_the_bridge_came_to_rest_leaves_it_held(rob
         wait_spliced(feed)
         k = read(feed, rows, k, 300)
         assert feed.held and feed.streamed_gen == b.gen and feed._pending is None
-        assert feed.retime(k + 20, 0.4) == k + 20
-        wait_spliced(feed)
-        read_to_end(feed, rows, k)
-    assert feed.trouble is None, feed.trouble
-    u, s, v = check_rows(butterfly_doc, robot, rows, [1.0])
-    limits_at_every_row(butterfly_doc, rows)
+        u, s, v = resume_to_the_end(butterfly_doc, robot, feed, rows, k, 0.4)
     assert np.count_nonzero((v == 0.0) & (u > 0.0) & (u < 1.0)) >= 300

@@ -104,14 +104,19 @@ class ChunkFeed(NodeRows, HeldResume):
             if len(rows[1]):
                 self._rows.append(rows)
                 self._ready += len(rows[1])
-            d = self._deferred
-            if d is not None and self._read + d["lead"] <= self._ready - 1:
-                self._deferred = None
-                ask = self._ask(self._read + d["lead"], d["scale"], d["lead"], d["gen"])
+            ask = self._deferred_due()
             self._cv.notify_all()
         if ask is not None:
             self.job.retime(*ask)
         return True
+
+    def _deferred_due(self):
+        """(under the lock) The deferred re-timing's ask once the rows reach its lead, else None."""
+        d = self._deferred
+        if d is None or self._read + d["lead"] > self._ready - 1:
+            return None
+        self._deferred = None
+        return self._ask(self._read + d["lead"], d["scale"], d["lead"], d["gen"])
 
     def _produce(self) -> None:
         from nurbs_interp_ros.robot.job import REJECTIONS

@@ -56,7 +56,6 @@ class NodeRows:
         """The node's own rows (k0, q, qd, pen, feed) after the last (or None); ``held``: at rest
         there. With ``gen``: only while that generation of the node's is streamed (False once a
         re-timing replaced it: the rows go)."""
-        ask = None
         with self._cv:
             if gen is not None and (self._gen != gen or self._closed):
                 return False
@@ -65,10 +64,7 @@ class NodeRows:
                 self._ready += len(rows[1])
             if held:
                 self._set_held()
-            d = self._deferred                 # a re-timing waiting for rows that far ahead (retime)
-            if d is not None and self._read + d["lead"] <= self._ready - 1:
-                self._deferred = None
-                ask = self._ask(self._read + d["lead"], d["scale"], d["lead"], d["gen"])
+            ask = self._deferred_due()         # a re-timing waiting for rows that far ahead (retime)
             self._cv.notify_all()
         if ask is not None:
             self.job.retime(*ask)
