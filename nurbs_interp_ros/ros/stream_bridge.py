@@ -57,7 +57,6 @@ BRIDGE_AHEAD = 120             # rows solved ahead of the stream once the proces
                                # answer is asked for again within them: ChunkFeed._splice)
 BRIDGE_BATCH = 20              # rows per batch after the first (ros.stream_hold.FIRST_BATCH)
 _SPEED_TOLERANCE = 1e-6        # of the feedrate: v(s) <= v_old(s) + this (interpolated v_old)
-_LIMIT_TOLERANCE = 1e-9        # core.verify.LIMIT_TOLERANCE
 JOINT_MARGIN = 0.8             # of the joints' velocity and acceleration limits, predicted
 _CHECK_MARGIN = 1e-3           # of each limit, kept free where the bridge is decided (at u's first
                                # guess: the chord error there is off by up to ~6e-5 of the limit)
@@ -183,9 +182,10 @@ class BridgeRows:
     def violation(self, lim, b: int = 0, e: int | None = None, margin: float = 0.0):
         """The first of rows b .. e - 1 over a limit (core.verify's checks of every sample;
         ``margin``: a fraction of each limit kept free) as (row, name, value, limit), or None."""
-        from nurbs_interp_ros.core.verify import centripetal_acceleration, chord_errors, sample_curvature
+        from nurbs_interp_ros.core.verify import (LIMIT_TOLERANCE, centripetal_acceleration, chord_errors,
+                                                  sample_curvature)
         e = self.n if e is None else e
-        p, tol, curve = self.p, 1.0 + _LIMIT_TOLERANCE, self.job.plan.curve
+        p, tol, curve = self.p, 1.0 + LIMIT_TOLERANCE, self.job.plan.curve
         u = self.u[b:e]
         kappa = sample_curvature(curve, u)
         chord = chord_errors(curve, np.concatenate([[self.u[b - 1] if b else self.u_before], u]))
