@@ -119,13 +119,7 @@ class HermiteU:
 
     def guess(self, s) -> np.ndarray:
         s = np.atleast_1d(np.asarray(s, float))
-        j = self._row(s)
-        h = self.s[j + 1] - self.s[j]
-        t = (s - self.s[j]) / h
-        t2, t3 = t * t, t * t * t
-        u = ((2 * t3 - 3 * t2 + 1) * self.u[j] + (t3 - 2 * t2 + t) * h * self.du[j]
-             + (-2 * t3 + 3 * t2) * self.u[j + 1] + (t3 - t2) * h * self.du[j + 1])
-        return np.clip(u, 0.0, 1.0)
+        return np.clip(_hermite(self.s, self.u[:, None], self.du[:, None], s)[:, 0], 0.0, 1.0)
 
     def refine(self, s, guess) -> np.ndarray:
         from nurbs_interp_ros.core.arclength import u_of_s_near
