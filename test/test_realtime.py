@@ -127,3 +127,28 @@ def test_grid_samples_clamp_at_the_end_of_the_profile():
     np.testing.assert_allclose(g.p[n:, 0], 0.01, atol=1e-12)
     np.testing.assert_allclose(g.v[n:, 0], 0.0, atol=1e-12)
     assert grid_samples(traj, 0, 0).p.shape == (0, 1)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(1, 3), st.booleans(), st.lists(st.floats(-1.0, 1.0), min_size=12, max_size=12))
+def test_grid_samples_match_ruckigs_own_at_time(dofs, velocity_control, x):
+    """grid_samples integrates each profile's phases at once; Ruckig's Trajectory.at_time (the
+    oracle, sample by sample) gives the same p, v, a - also for a start beyond the velocity limit
+    (a brake phase: at_time itself) and after the end."""
+    from ruckig import ControlInterface, InputParameter
+
+    from nurbs_interp_ros.ros.setpoints import grid_samples, ruckig_on_grid
+    inp = InputParameter(dofs)
+    if velocity_control:
+        inp.control_interface = ControlInterface.Velocity
+    x = np.asarray(x).reshape(4, 3)[:, :dofs]
+    inp.current_position, inp.current_velocity, inp.current_acceleration = (list(5 * x[0]), list(80 * x[1]),
+                                                                            list(300 * x[2]))
+    inp.target_position, inp.target_velocity = list(5 * x[3]), list(10 * x[3])
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [60.0] * dofs, [500.0] * dofs, [5000.0] * dofs
+    traj, n = ruckig_on_grid(inp)
+    g = grid_samples(traj, 0, n + 3)
+    ref = [traj.at_time(min(k * PERIOD, traj.duration)) for k in range(n + 3)]
+    for got, i in ((g.p, 0), (g.v, 1), (g.a, 2)):
+        want = np.array([r[i] for r in ref]).reshape(n + 3, dofs)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * max(1.0, np.abs(want).max()))

@@ -41,10 +41,29 @@ class GridSamples:
 
 
 def grid_samples(traj, first: int, n: int) -> GridSamples:
-    """``traj`` at t = min(k * PERIOD, duration) for k = first .. first + n - 1."""
-    out = [traj.at_time(min(k * PERIOD, traj.duration)) for k in range(first, first + n)]
+    """``traj`` at t = min(k * PERIOD, duration) for k = first .. first + n - 1: each degree of
+    freedom's seven constant-jerk phases integrated at once (as Trajectory.at_time integrates
+    them), or at_time sample by sample where a profile starts with a brake (a state beyond the
+    limits) or has waypoints."""
+    t = np.minimum(np.arange(first, first + n) * PERIOD, traj.duration)
     dofs = traj.degrees_of_freedom
+    sections = traj.profiles
+    if len(sections) == 1 and all(pr.brake.duration == 0.0 and pr.accel.duration == 0.0 for pr in sections[0]):
+        out = [_phase_samples(pr, t) for pr in sections[0]]
+        return GridSamples(*(np.column_stack([o[i] for o in out]).reshape(n, dofs) for i in range(3)))
+    out = [traj.at_time(x) for x in t]
     return GridSamples(*(np.array([o[i] for o in out], float).reshape(n, dofs) for i in range(3)))
+
+
+def _phase_samples(profile, t: np.ndarray):
+    """(p, v, a) of a Ruckig profile (phase durations t, jerks j, start states p, v, a) at times t."""
+    ends = np.cumsum(profile.t)
+    k = np.minimum(np.searchsorted(ends, t, side="right"), 6)     # the phase each t falls in
+    dt = t - np.concatenate([[0.0], ends])[k]
+    j, a0, v0, p0 = (np.asarray(x, float)[k] for x in (profile.j, profile.a, profile.v, profile.p))
+    return (p0 + dt * (v0 + dt * (a0 / 2.0 + dt * j / 6.0)),
+            v0 + dt * (a0 + dt * j / 2.0),
+            a0 + dt * j)
 
 
 def _velocity_input(dofs: int, p0, v0, a0, vmax, amax, jmax):

@@ -163,7 +163,7 @@ class BridgeRows:
         import pinocchio as pin
         self.job, self.p, self.ik, self.n, self.table, self.placement = job, profile, ik, profile.n, table, placement
         self.u = table.guess(profile.s)
-        self.targets = self._targets(self.u)
+        self.targets = np.empty((self.n, 3))  # (per batch at the refined u: prepare)
         self.u_before, self.i0 = float(u_before), int(i0)
         self.q_prev, self._se3 = np.array(q0, float), pin.SE3
         self._joints = joints                  # (s, q, dq/ds) of the plan's rows: the IK's first guesses
@@ -383,9 +383,9 @@ def _joints_follow(profile: BridgeProfile, s: np.ndarray, q: np.ndarray, d1: np.
     plan's joints at its rows, within JOINT_MARGIN of the limits (the rows are then checked
     batch by batch, robot.ik.check_continuation)."""
     d2 = np.gradient(d1, s, axis=0)
-    sp = np.clip(profile.s, s[0], s[-1])
-    d1 = np.column_stack([np.interp(sp, s, d1[:, k]) for k in range(q.shape[1])])
-    d2 = np.column_stack([np.interp(sp, s, d2[:, k]) for k in range(q.shape[1])])
+    j = np.clip(np.searchsorted(s, profile.s, side="right") - 1, 0, s.size - 2)   # linear between rows
+    w = np.clip((profile.s - s[j]) / (s[j + 1] - s[j]), 0.0, 1.0)[:, None]
+    d1, d2 = ((1.0 - w) * d[j] + w * d[j + 1] for d in (d1, d2))
     v, a = profile.v[:, None], profile.a[:, None]           # (q per document unit of s: rad/s)
     vmax = robot.velocity_limit * limits.velocity_scale
     amax = np.asarray(limits.acceleration, float)
