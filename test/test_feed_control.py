@@ -62,6 +62,7 @@ def test_a_lower_override_is_reported_as_made_by_the_node_with_its_reaction(robo
     with job_feed(robot, butterfly_doc) as (job, feed):
         node = Node(robot, job, feed)
         ov = node.override_at(800, 0.5)
+        assert ov["bridge_speed"] == pytest.approx(0.5 * butterfly_doc.limits.feedrate * butterfly_doc.length_scale_to_m)
         while node.read(200):
             pass
         reactions = node.ctl.job_ended()

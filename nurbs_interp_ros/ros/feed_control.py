@@ -23,7 +23,9 @@ goes in when it comes, ``retimings[].spliced_at`` -, ``plan_s``), ``override_cap
 ``holding`` (made in the node: ``by``, ``index``, ``stop_setpoints``, ``lead``, ``setup_ms``,
 ``tries``; ``by`` bridge: an override's bridge ended at rest, its re-timing never came) /
 ``held`` (u, s [m]) / ``resumed``. An override made in the node says ``by`` node, with
-``index`` (its first changed setpoint), ``change_setpoints``, ``ask_index``, ``lead``, ``setup_ms``. Every re-timing's reaction (message to the
+``index`` (its first changed setpoint), ``change_setpoints``, ``ask_index``, ``lead``, ``setup_ms``,
+``bridge_speed`` (the speed its change goes to [m/s]: part of the way to a higher cap where the
+curvature ahead leaves no room for more; the planning process's re-timing goes on to the cap). Every re-timing's reaction (message to the
 first changed setpoint published) is in the job's terminal status (``retimings``).
 """
 from __future__ import annotations
@@ -170,6 +172,7 @@ class FeedControl:
                 self.pending[start.gen]["first_out_ms"] = round((time.perf_counter() - t_msg) * 1e3, 3)
         self.status(job, "override", override=value, requested=value, index=start.index, u=start.u,
                     by="node", change_setpoints=start.setpoints, ask_index=start.ask_index,
+                    bridge_speed=start.v_to * feed.job.scale,
                     lead=start.lead, setup_ms=round(start.setup_s * 1e3, 3), tries=start.tries)
         return True
 

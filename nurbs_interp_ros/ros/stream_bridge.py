@@ -9,8 +9,8 @@ process's re-timing takes over a little later.
 - the running plan's own rows while the change need not start yet (braking towards a slow
   junction below the new cap: ``kept``);
 - the **velocity change**: Ruckig on s to the new cap with the document's tangential
-  acceleration and jerk, stretched to whole periods (higher: part of the way where a stop from
-  the cap would not fit before the curvature ahead);
+  acceleration and jerk, stretched to whole periods (higher: part of the way, HIGHER_PARTS,
+  where a stop from the cap would not fit before the curvature ahead);
 - the **cruise** there, up to ``BRIDGE_AFTER`` setpoints after the one the planning process is
   asked to re-time from (``ask_index``: the change's end, or as far ahead of the stream as the
   process needs, ChunkFeed.lead; not within the change: from there, with a != 0 near the cap, a
@@ -26,7 +26,7 @@ predicted from the plan's joints (dq/ds, d2q/ds2) within ``JOINT_MARGIN`` of the
 planning process caps an override the joints cannot follow). Each row is checked before the
 take-over as the core planner checks every sample (tangential acceleration, jerk, centripetal
 acceleration ``v^2 kappa``, the chord error of each step) at u's first guess
-(:class:`HermiteU`), with a 1e-6 margin on the u-dependent limits; batch by batch, before the
+(:class:`HermiteU`), with a 1e-3 margin on the u-dependent limits; batch by batch, before the
 streamer can take them, u is refined on the arc length, the rows are checked again there, and
 their joints are solved (from the plan's joints interpolated at their s) and checked as the
 planning process checks them (robot.ik.check_continuation: position, velocity, acceleration,
@@ -58,6 +58,8 @@ BRIDGE_AHEAD = 120             # rows solved ahead of the stream once the proces
 BRIDGE_BATCH = 20              # rows per batch after the first (ros.stream_hold.FIRST_BATCH)
 _SPEED_TOLERANCE = 1e-6        # of the feedrate: v(s) <= v_old(s) + this (interpolated v_old)
 JOINT_MARGIN = 0.8             # of the joints' velocity and acceleration limits, predicted
+HIGHER_PARTS = (1.0, 0.5, 0.2, 0.05)   # of a higher override's change the bridge goes to, the
+                               # first whose cruise and stop fit below the curvature ahead
 _CHECK_MARGIN = 1e-3           # of each limit, kept free where the bridge is decided (at u's first
                                # guess: the chord error there is off by up to ~6e-5 of the limit)
 
@@ -296,7 +298,7 @@ def _make(feed, ik, robot, robot_cfg, feed_scale: float, i0: int, f1, q1, ahead,
     # ~ kappa L^2 / 8), towards the new cap or, where a stop from it would not fit, part of the way
     # (the planning process's re-timing goes on from there to the cap)
     ceiling = _curvature_speed(job.plan.curve, old[:, 0], lim)
-    for part in (1.0, 0.5):
+    for part in HIGHER_PARTS:
         v_to = v_old[0] + part * (v_cap - v_old[0])
         if v_to > v_old[0] + tol:
             made = _make_at(job, ik, robot, robot_cfg, i0, f1, q1, keep, old, v_to, ceiling, ask_want, 5)
