@@ -67,7 +67,8 @@ def _bridge(feed, waiting, tools, scale: float, fallback) -> None:
         waiting.update(gen=st.gen, index=st.index - 1, setup_ms=1e3 * st.setup_s, tries=st.tries)
 
     def run():
-        if bridge_in_node(feed, ik, robot, cfg, scale, feed.lead(scale, REACTION), estimate, started) is None:
+        if bridge_in_node(feed, ik, robot, cfg, scale, feed.lead(scale, REACTION),
+                          estimate[scale > feed.scale_streamed], started) is None:
             fallback()
     threading.Thread(target=run, daemon=True).start()
 
@@ -165,7 +166,7 @@ def bench_reaction(quick: bool) -> list[dict]:
     from .ros.stream_hold import SetupEstimate
     robot = RobotModel(robot_cfg.model)
     tools = (PenIk(robot, robot_cfg.ik), robot, robot_cfg, SetupEstimate())
-    bridge_tools = (PenIk(robot, robot_cfg.ik), robot, robot_cfg, SetupEstimate())
+    bridge_tools = (PenIk(robot, robot_cfg.ik), robot, robot_cfg, {False: SetupEstimate(), True: SetupEstimate()})
     interval = sys.getswitchinterval()
     sys.setswitchinterval(2e-4)        # as planner_node runs (ros.planner_node.main)
     try:

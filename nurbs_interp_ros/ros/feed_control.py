@@ -160,7 +160,8 @@ class FeedControl:
         from nurbs_interp_ros.robot.ik import PenIk
         _, robot, cfg = self.tools()
         made = bridge_in_node(feed, PenIk(robot, cfg.ik), robot, cfg, value,   # (an IK of its own: 38 us)
-                              feed.lead(value, self.reaction), self._bridge_setup, started)
+                              feed.lead(value, self.reaction), self._bridge_setup[value > feed.scale_streamed],
+                              started)
         if made is None:
             return False
         start, thread = made
@@ -192,7 +193,7 @@ class FeedControl:
             from .stream_hold import SetupEstimate
             _, robot, cfg = self.tools()
             self._hold_ik, self._hold_setup = PenIk(robot, cfg.ik), SetupEstimate()
-            self._bridge_setup = SetupEstimate()
+            self._bridge_setup = {False: SetupEstimate(), True: SetupEstimate()}   # lower, higher
         return (self._hold_ik, *self.tools()[1:])
 
     def _apply(self, job, feed, k: int, scale: float, kind: str, t_msg: float) -> bool:

@@ -266,19 +266,22 @@ def bridge_in_node(feed, ik, robot, robot_cfg, feed_scale: float, process_lead: 
     return start, thread
 
 
-def warm_up(feed, robot_cfg, estimate: SetupEstimate | None = None, lead: int = 50) -> None:
-    """Make (and drop) bridges to half the feedrate from the feed's rows, so that the first one
-    asked for does not pay for first calls (imports, Ruckig, the curve's evaluators); the second
-    one's set-up time goes into ``estimate`` (the first bridge's lead)."""
-    for _ in range(2):
-        seen = feed.peek(lead)
-        if seen is None:
-            return
-        t0 = time.perf_counter()
-        i0, _, (q1, f1), _, ahead = seen
-        made = _make(feed, None, None, robot_cfg, 0.5, i0, f1, q1, ahead, 20)
-    if made is not None and estimate is not None:
-        estimate.seen(time.perf_counter() - t0)
+def warm_up(feed, robot_cfg, estimates: dict | None = None, lead: int = 50) -> None:
+    """Make (and drop) bridges to half and 1.5 x the streamed feed scale from the feed's rows,
+    so that the first one asked for does not pay for first calls (imports, Ruckig, the curve's
+    evaluators); the second set-up time of each goes into ``estimates[higher]`` (the first
+    bridge's lead: a higher one searches more, SetupEstimate per direction)."""
+    for higher in (False, True):
+        scale = feed.scale_streamed * (1.5 if higher else 0.5)
+        for _ in range(2):
+            seen = feed.peek(lead)
+            if seen is None:
+                return
+            t0 = time.perf_counter()
+            i0, _, (q1, f1), _, ahead = seen
+            _make(feed, None, None, robot_cfg, scale, i0, f1, q1, ahead, 20)
+        if estimates is not None:
+            estimates[higher].seen(time.perf_counter() - t0)
 
 
 def _make(feed, ik, robot, robot_cfg, feed_scale: float, i0: int, f1, q1, ahead, ask_want: int):

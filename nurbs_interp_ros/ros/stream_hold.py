@@ -36,7 +36,9 @@ __all__ = ["HoldStart", "LocalTable", "RowTable", "SetupEstimate", "hold_in_node
 # further ahead.
 HOLD_LEAD = 3
 HOLD_BATCH = 10
-FIRST_BATCH = 4                # the first batch is short: the streamer needs it first
+FIRST_BATCH = 3                # the first batch is short: the streamer needs it first; the next
+                               # ones double up to the batch size (each ready before the stream
+                               # has taken the one before: the IK solves ~3 rows per period)
 _TRIES = 3
 
 
@@ -167,7 +169,7 @@ def _stop(feed, ik, placement, i0: int, f1, q1, blocks):
 
 def _hand_on(feed, stop, i0: int, before: tuple, robot, limits, first_out, gen=None, batch: int = HOLD_BATCH):
     """Solve, check and hand the stop's setpoints to ``feed`` batch by batch (the first of
-    FIRST_BATCH; ``first_out()`` once it is out); each batch's last row waits for its successor
+    FIRST_BATCH, the next ones twice as long up to ``batch``; ``first_out()`` once it is out); each batch's last row waits for its successor
     (its acceleration check and its central-difference qd). The first check covers setpoint
     i0 - 1 too: its acceleration with the stop's first setpoint after it. ``stop``: a
     ros.setpoints.PathStop, or rows with the same ``n``, ``solve``, ``targets``, ``ik`` and a
@@ -185,7 +187,8 @@ def _hand_on(feed, stop, i0: int, before: tuple, robot, limits, first_out, gen=N
     rows = np.empty((n, 5))
     done, e = 0, 0                             # rows handed on, rows solved
     while done < n:
-        b, e = e, min(e + (FIRST_BATCH if e == 0 else batch), n)
+        size = FIRST_BATCH if e == 0 else min(batch, 2 * size)
+        b, e = e, min(e + size, n)
         if prepare is not None:
             prepare(b, e)
         for i in range(b, e):
