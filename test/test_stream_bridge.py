@@ -252,34 +252,25 @@ def test_a_higher_override_is_made_in_the_node_below_what_the_curvature_allows(r
     assert check_change(rows, b, lim, sc, first) >= 10
 
 
-def test_a_higher_override_before_a_tight_corner_goes_a_small_part_of_the_way(robot, butterfly_doc):
+def test_a_higher_override_before_a_tight_corner_gets_no_bridge(robot, butterfly_doc):
     """At 0.5 (50 mm/s) a corner about 10 mm ahead allows 9 mm/s: a change to 1.5 (150 mm/s),
-    or half of it, leaves no room for the cruise and a stop before it. The bridge goes a small
-    part of the way (stream_bridge.HIGHER_PARTS) and the planning process's re-timing goes on
-    to the cap after the corner; every limit at every row, the exact end."""
+    or half of it, leaves no room for the cruise and a stop before it - no bridge (the planning
+    process re-times); a twentieth of it would fit, a lower override fits too."""
     from nurbs_interp_ros.ros.stream_bridge import HIGHER_PARTS
     rows = []
-    lim, sc = butterfly_doc.limits, butterfly_doc.length_scale_to_m
+    lim = butterfly_doc.limits
     with job_feed(robot, butterfly_doc) as (job, feed):
         k, b0 = bridge_at(feed, rows, robot, 816, 0.5)
         k = read_until_spliced(feed, rows, k, b0.gen, 1800)
         k = read(feed, rows, k, 1825 - k)
         wait_rows(feed, k + 300)
         i0, _, (q1, f1), _, ahead = feed.peek(13)
-        for part in HIGHER_PARTS[:2]:      # the cap, half of it: no room
+        assert feed.scale_streamed == 0.5 and HIGHER_PARTS == (1.0, 0.5)
+        assert _make(feed, None, robot, CFG, 1.5, i0, f1, q1, ahead, 30) is None
+        for part, fits in ((1.0, False), (0.5, False), (0.05, True)):
             v_to = 0.5 * lim.feedrate + part * lim.feedrate
-            assert _make_at_speed(feed, robot, i0, f1, q1, ahead, v_to) is None
-        k, b = bridge_at(feed, rows, robot, k, 1.5)
-        k = read_until_spliced(feed, rows, k, b.gen, b.index + b.rows)
-        first = first_process_rows(feed, b)
-        read_to_end(feed, rows, k)
-    assert feed.trouble is None, feed.trouble
-    u, s, v = check_rows(butterfly_doc, robot, rows, [1.5])
-    limits_at_every_row(butterfly_doc, rows)
-    assert 0.5 * lim.feedrate < b.v_to <= 0.5 * lim.feedrate + HIGHER_PARTS[2] * lim.feedrate * TOL
-    assert v[b.index - 1 + b.kept] / sc < b.v_to
-    assert check_change(rows, b, lim, sc, first) >= 10
-    assert np.max(v[first:]) / sc > b.v_to                     # the process's re-timing goes on up
+            assert (_make_at_speed(feed, robot, i0, f1, q1, ahead, v_to) is not None) == fits, part
+        assert _make(feed, None, robot, CFG, 0.4, i0, f1, q1, ahead, 30) is not None
 
 
 def _make_at_speed(feed, robot, i0, f1, q1, ahead, v_to):
