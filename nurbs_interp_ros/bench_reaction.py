@@ -60,15 +60,14 @@ def _bridge(feed, waiting, tools, scale: float, fallback) -> None:
     the reader); where no bridge fits, ``fallback()`` re-times through the planning process."""
     from .robot.ik import PenIk
     from .ros.stream_bridge import bridge_in_node
-    _, robot, cfg, estimate = tools
+    _, robot, cfg, estimates = tools
     ik = PenIk(robot, cfg.ik)                  # (each bridge its own, as FeedControl makes them)
 
     def started(st):
         waiting.update(gen=st.gen, index=st.index - 1, setup_ms=1e3 * st.setup_s, tries=st.tries)
 
     def run():
-        if bridge_in_node(feed, ik, robot, cfg, scale, feed.lead(scale, REACTION),
-                          estimate[scale > feed.scale_streamed], started) is None:
+        if bridge_in_node(feed, ik, robot, cfg, scale, feed.lead(scale, REACTION), estimates, started) is None:
             fallback()
     threading.Thread(target=run, daemon=True).start()
 

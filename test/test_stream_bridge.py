@@ -275,10 +275,9 @@ def test_a_higher_override_before_a_tight_corner_gets_no_bridge(robot, butterfly
 
 def _make_at_speed(feed, robot, i0, f1, q1, ahead, v_to):
     """stream_bridge._make_at towards v_to below the curvature's speed (as _make tries a part)."""
-    from nurbs_interp_ros.ros.stream_bridge import _curvature_speed, _make_at
+    from nurbs_interp_ros.ros.stream_bridge import _curvature_speed, _make_at, _plan_rows
     job = feed.job
-    keep = [(max(i0 - 1 - k0, 0), f, q) for k0, f, q in ahead if k0 + len(f) >= i0]
-    old = np.concatenate([f[m:] for m, f, _ in keep]) / [1, job.scale, job.scale, job.scale, job.scale]
+    keep, old = _plan_rows(job, i0, ahead)
     ceiling = _curvature_speed(job.plan.curve, old[:, 0], job.doc.limits)
     return _make_at(job, None, robot, CFG, i0, f1, q1, keep, old, v_to, ceiling, 30, 5)
 

@@ -160,8 +160,7 @@ class FeedControl:
         from nurbs_interp_ros.robot.ik import PenIk
         _, robot, cfg = self.tools()
         made = bridge_in_node(feed, PenIk(robot, cfg.ik), robot, cfg, value,   # (an IK of its own: 38 us)
-                              feed.lead(value, self.reaction), self._bridge_setup[value > feed.scale_streamed],
-                              started)
+                              feed.lead(value, self.reaction), self._bridge_setup, started)
         if made is None:
             return False
         start, thread = made

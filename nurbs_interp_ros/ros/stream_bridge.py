@@ -113,13 +113,10 @@ class HermiteU:
     from the row before (:meth:`refine`, core.arclength.u_of_s_near, to 1e-12 of the length)."""
 
     def __init__(self, curve, u: np.ndarray, s: np.ndarray):
-        keep = np.concatenate([[True], np.diff(s) > 0.0])     # (rows at rest repeat their s)
+        keep = _moving(s)
         self.curve, self.u, self.s = curve, u[keep], s[keep]
         self.du = 1.0 / curve.speed(self.u, extrapolate=True)
         self.total_length = float(self.s[-1])
-
-    def _row(self, s: np.ndarray) -> np.ndarray:
-        return np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.s.size - 2)
 
     def guess(self, s) -> np.ndarray:
         s = np.atleast_1d(np.asarray(s, float))
@@ -128,7 +125,7 @@ class HermiteU:
     def refine(self, s, guess) -> np.ndarray:
         from nurbs_interp_ros.core.arclength import u_of_s_near
         s = np.atleast_1d(np.asarray(s, float))
-        j = self._row(s)
+        j = _segment(self.s, s)
         return u_of_s_near(self.curve, self.u[j], self.s[j], s, 1e-12 * max(self.total_length, 1.0), guess=guess)
 
     def u_of_s(self, s) -> np.ndarray:
@@ -225,15 +222,17 @@ class BridgeRows:
 
 
 def bridge_in_node(feed, ik, robot, robot_cfg, feed_scale: float, process_lead: int,
-                   estimate: SetupEstimate | None = None, started=None):
+                   estimates: dict | None = None, started=None):
     """Slow the job of ``feed`` (a ChunkFeed) to ``feed_scale`` x the feedrate at once (see the
     module docstring). ``process_lead``: setpoints ahead of the stream the planning process
     needs (ChunkFeed.lead); ``ik``: a PenIk of this bridge's own (an earlier bridge's thread
-    may still solve its last batch); ``started(BridgeStart)`` is called once the bridge is
-    decided. Returns (BridgeStart, the thread solving its batches, or None if its first batch
+    may still solve its last batch); ``estimates``: {higher: SetupEstimate} of the set-up
+    times seen per direction (updated; a higher change searches more); ``started(BridgeStart)``
+    is called once the bridge is decided. Returns (BridgeStart, the thread solving its batches, or None if its first batch
     failed: the job stops, ChunkFeed.fail), or None if no bridge fits (the caller re-times
     through the planning process)."""
-    estimate = estimate if estimate is not None else SetupEstimate()
+    higher = _higher(feed_scale, feed.scale_streamed)
+    estimate = estimates[higher] if estimates is not None else SetupEstimate()
     out = take_over_ahead(feed, estimate, lambda i0, f1, q1, ahead, lead: _make(
         feed, ik, robot, robot_cfg, feed_scale, i0, f1, q1, ahead, max(process_lead - lead, 1)), feed_scale)
     if out is None:
@@ -291,13 +290,12 @@ def _make(feed, ik, robot, robot_cfg, feed_scale: float, i0: int, f1, q1, ahead,
     re-time after), or None where no bridge fits (see the module docstring). ``ahead``: the
     feed's rows [(k0, feed rows, q)]; ``robot`` None: no joint prediction (a warm-up)."""
     job = feed.job
-    lim, sc = job.doc.limits, job.scale
-    keep = [(max(i0 - 1 - k0, 0), f, q) for k0, f, q in ahead if k0 + len(f) >= i0]
-    old = np.concatenate([f[m:] for m, f, _ in keep]) / [1, sc, sc, sc, sc]
+    lim = job.doc.limits
+    keep, old = _plan_rows(job, i0, ahead)
     s_old, v_old, a_old = old[:, 1], old[:, 2], old[:, 3]
     v_cap = float(feed_scale) * lim.feedrate
     tol = _SPEED_TOLERANCE * lim.feedrate
-    if feed_scale < feed.scale_streamed:       # no faster than the plan (its junctions ahead)
+    if not _higher(feed_scale, feed.scale_streamed):   # no faster than the plan (its junctions ahead)
         return _make_at(job, ik, robot, robot_cfg, i0, f1, q1, keep, old, v_cap, v_old + tol, ask_want)
     # faster: only below what the curvature allows (centripetal acceleration, a step's chord error
     # ~ kappa L^2 / 8), towards the new cap or, where a stop from it would not fit, part of the way
@@ -310,6 +308,19 @@ def _make(feed, ik, robot, robot_cfg, feed_scale: float, i0: int, f1, q1, ahead,
             if made is not None:
                 return made
     return None
+
+
+def _higher(feed_scale: float, streamed: float) -> bool:
+    """A change to ``feed_scale`` from the ``streamed`` one is made as a higher one."""
+    return not feed_scale < streamed
+
+
+def _plan_rows(job, i0: int, ahead):
+    """The feed's rows from curve setpoint i0 - 1 on: (the blocks [(offset into its rows, feed
+    rows, q)], their feed rows (u, s, v, a, j) in one array [document units])."""
+    sc = job.scale
+    keep = [(max(i0 - 1 - k0, 0), f, q) for k0, f, q in ahead if k0 + len(f) >= i0]
+    return keep, np.concatenate([f[m:] for m, f, _ in keep]) / [1, sc, sc, sc, sc]
 
 
 def _make_at(job, ik, robot, robot_cfg, i0: int, f1, q1, keep, old, v_cap: float, ceiling, ask_want: int,
@@ -357,9 +368,20 @@ def _make_at(job, ik, robot, robot_cfg, i0: int, f1, q1, keep, old, v_cap: float
     return None
 
 
+def _segment(s: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """For each x, the row j of strictly increasing s with s[j] <= x < s[j + 1] (the first or
+    the last interval beyond the ends)."""
+    return np.clip(np.searchsorted(s, x, side="right") - 1, 0, s.size - 2)
+
+
+def _moving(s: np.ndarray) -> np.ndarray:
+    """The rows where s increases, the first one kept (rows at rest repeat their s)."""
+    return np.concatenate([[True], np.diff(s) > 0.0])
+
+
 def _hermite(s: np.ndarray, y: np.ndarray, dy: np.ndarray, x: np.ndarray) -> np.ndarray:
     """The cubic Hermite interpolant of rows y (N, m) with slopes dy at strictly increasing s, at x."""
-    j = np.clip(np.searchsorted(s, x, side="right") - 1, 0, s.size - 2)
+    j = _segment(s, x)
     h = (s[j + 1] - s[j])[:, None]
     t = (x - s[j])[:, None] / h
     t2, t3 = t * t, t * t * t
@@ -380,7 +402,7 @@ def _curvature_speed(curve, u: np.ndarray, lim) -> np.ndarray:
 def _joint_slopes(s_old: np.ndarray, q_old: np.ndarray):
     """(s, q, dq/ds) of the plan's rows where s increases (rows at rest repeat their s), or None
     if fewer than 3."""
-    keep = np.concatenate([[True], np.diff(s_old) > 0.0])
+    keep = _moving(s_old)
     s, q = s_old[keep], q_old[keep]
     return None if s.size < 3 else (s, q, np.gradient(q, s, axis=0))
 
@@ -390,7 +412,7 @@ def _joints_follow(profile: BridgeProfile, s: np.ndarray, q: np.ndarray, d1: np.
     plan's joints at its rows, within JOINT_MARGIN of the limits (the rows are then checked
     batch by batch, robot.ik.check_continuation)."""
     d2 = np.gradient(d1, s, axis=0)
-    j = np.clip(np.searchsorted(s, profile.s, side="right") - 1, 0, s.size - 2)   # linear between rows
+    j = _segment(s, profile.s)                                # linear between rows
     w = np.clip((profile.s - s[j]) / (s[j + 1] - s[j]), 0.0, 1.0)[:, None]
     d1, d2 = ((1.0 - w) * d[j] + w * d[j + 1] for d in (d1, d2))
     v, a = profile.v[:, None], profile.a[:, None]           # (q per document unit of s: rad/s)

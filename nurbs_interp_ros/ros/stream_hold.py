@@ -169,8 +169,9 @@ def _stop(feed, ik, placement, i0: int, f1, q1, blocks):
 
 def _hand_on(feed, stop, i0: int, before: tuple, robot, limits, first_out, gen=None, batch: int = HOLD_BATCH):
     """Solve, check and hand the stop's setpoints to ``feed`` batch by batch (the first of
-    FIRST_BATCH, the next ones twice as long up to ``batch``; ``first_out()`` once it is out); each batch's last row waits for its successor
-    (its acceleration check and its central-difference qd). The first check covers setpoint
+    FIRST_BATCH, the next ones twice as long up to ``batch``; ``first_out()`` once it is out);
+    each batch's last row waits for its successor (its acceleration check and its
+    central-difference qd). The first check covers setpoint
     i0 - 1 too: its acceleration with the stop's first setpoint after it. ``stop``: a
     ros.setpoints.PathStop, or rows with the same ``n``, ``solve``, ``targets``, ``ik`` and a
     ``prepare(b, e)`` before rows b .. e - 1 are solved (ros.stream_bridge); with ``gen`` the rows go only while that generation is streamed. A
