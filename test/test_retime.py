@@ -6,7 +6,7 @@ scipy quadrature of |C'(u)|."""
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
@@ -136,6 +136,65 @@ def test_chain_retime_keeps_every_limit(chain2, where, scale, chunk):
     planner, smp = retimed(chain2, start, scale, chunk)
     check_motion(chain2.curve, chain2.doc.limits, start, smp, max(cap_of(chain2, scale), 1e-300), held=planner.held)
     check_s_by_quadrature(chain2.curve, smp, [0, smp.t.size - 1])
+
+
+@pytest.fixture(scope="module")
+def butterfly_fast(butterfly_doc):
+    """The butterfly's plan at 1.5 x its feedrate."""
+    run = Running.__new__(Running)
+    run.doc, run.cfg, run.curve = butterfly_doc, PlannerConfig(), curve_from_document(butterfly_doc)
+    run.planner = plan_lookahead(butterfly_doc, run.cfg, feed_scale=1.5)
+    run.smp = collect(run.planner)
+    return run
+
+
+def ruckig_stop(v: float, a: float, A: float, J: float, T: float):
+    """(s, v) on the period grid of Ruckig's time-optimal stop from (v, a) (the oracle)."""
+    import ruckig
+    inp = ruckig.InputParameter(1)
+    inp.control_interface = ruckig.ControlInterface.Velocity
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [v], [a]
+    inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [1e6], [A], [J]
+    traj = ruckig.Trajectory(1)
+    ruckig.Ruckig(1).calculate(inp, traj)
+    sv = np.array([traj.at_time(t)[:2] for t in np.arange(0.0, traj.duration + T, T)])
+    return sv[:, 0, 0], sv[:, 1, 0]
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                                                  HealthCheck.filter_too_much])
+@given(where=st.floats(0.0, 0.95), boost=st.floats(1.0, 1.6), brake=st.floats(0.0, 1.0), scale=SCALES)
+def test_retime_from_a_brake_faster_than_the_plan_keeps_every_limit(butterfly_fast, where, boost, brake, scale):
+    """A state braking faster than the plan near a corner (as the stop of a bridge made in the node,
+    ros.stream_bridge, whose ceiling is the curvature at its rows, not the plan's junctions): if
+    Ruckig's stop from it keeps the centripetal and chord-error limits at every sample with 2 %
+    to spare and never reverses, the re-timing finds a way on (before session 11, from 12 of 150
+    such states there was none near a tight corner: the junction could not be reached at a = 0
+    below its limit, and every transition beyond passed it too fast)."""
+    run, lim = butterfly_fast, butterfly_fast.doc.limits
+    i = int(where * (run.smp.t.size - 1))
+    v, a = float(run.smp.v[i]) * boost, -brake * lim.max_tangential_acceleration
+    s, vs = ruckig_stop(v, a, lim.max_tangential_acceleration, lim.max_jerk, lim.period)
+    assume(v > 1e-3 * lim.feedrate and vs.min() >= -1e-9 and run.smp.s[i] + s[-1] < run.smp.s[-1])
+    u = np.interp(run.smp.s[i] + s, run.smp.s, run.smp.u)
+    assume(np.all(vs * vs * sample_curvature(run.curve, u) <= 0.98 * lim.max_centripetal_acceleration))
+    assume(np.all(chord_errors(run.curve, u) <= 0.98 * lim.chord_error))
+    start = PathState(k=int(round(run.smp.t[i] / lim.period)), u=run.smp.u[i], s=run.smp.s[i], v=v, a=a, j=0.0)
+    planner, smp = retimed(run, start, scale)
+    check_motion(run.curve, lim, start, smp, max(cap_of(run, scale), 1e-300), held=planner.held)
+
+
+def test_retime_from_the_stop_of_a_bridge_before_the_tight_corner(butterfly):
+    """The state a bridge's stop (a 1.5 override after 0.5) had 1.5 mm before the butterfly's
+    tight corner (limit 32.5 mm/s) when the planning process was asked again (session 10, held
+    the job): braking there first to ~31.3 mm/s passes the corner within its limit."""
+    start = PathState(k=1939, u=0.32114256051998813, s=123.61078644329805, v=50.59, a=-420.0, j=-20000.0)
+    lim = butterfly.doc.limits
+    for scale in (0.5, 1.0, 1.5):
+        planner, smp = retimed(butterfly, start, scale)
+        check_motion(butterfly.curve, lim, start, smp, cap_of(butterfly, scale), held=False)
+        assert smp.u[-1] == 1.0 and not planner.figures.violations
 
 
 @pytest.mark.parametrize("i", [137, 1209, 2295, 3662, 4609])

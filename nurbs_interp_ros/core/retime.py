@@ -20,6 +20,10 @@ The windowed planner (``lookahead``) started from a :class:`~.path_state.PathSta
   junction ahead; a "retime" junction is inserted where the velocity-interface change to the cap
   ends, so a transition is at most that long plus a few periods. A run of samples that no speed
   v_J repairs gets a junction of its own (as the planner's repair), and the search is redone.
+  A state braking too fast for a junction just ahead (it reaches none at a = 0 below its limit,
+  and every transition beyond passes it too fast) brakes on at once to a speed that passes it
+  within its limit, and the window goes on from a "retime" junction where that brake ends
+  (:func:`braked_transition`).
 
 The transition's samples are committed as the planner's own (checked, figures), then the window
 continues from J as usual.
@@ -254,6 +258,10 @@ def find_transition(pl, st) -> TransitionResult:
             uu, vv, pts, chk, too_fast = failed.check
             i = int(np.argmax(np.where(too_fast, vv / np.maximum(chk.allowed, 1e-300), -np.inf)))
         if i < 0 or min(abs(x - uu[i]) for x in w.u) <= 1e-12 or uu[i] <= w.u[0]:
+            braked = None if relaxed else braked_transition(pl, st, feed_cap, dense, clear)
+            if braked is not None:
+                braked.attempts = attempts + 1
+                return braked
             if relaxed:
                 break
             relaxed, dense = True, (np.zeros(0), np.zeros(0))     # last resort: the window's junctions only
@@ -262,6 +270,61 @@ def find_transition(pl, st) -> TransitionResult:
         pl.stats.repairs += 1
     raise PlanningError(f"re-timing: no transition from u = {st.u:.9f} (v = {st.v:.6g}, a = {st.a:.6g}) "
                         f"into the plan at feed cap {cap:.6g} keeps the limits")
+
+
+def braked_transition(pl, st, feed_cap: float, dense, clear: float) -> TransitionResult | None:
+    """A state braking too fast for a junction just ahead (as a stop made in the node passes a
+    tight corner, ros.stream_bridge) reaches none at a = 0 below its limit, and every transition
+    to the junctions beyond passes it too fast. It brakes on at once instead (Ruckig's velocity
+    interface) to the largest speed v_b whose brake passes every junction on the way within its
+    limit and keeps the sample limits; a "retime" junction is inserted where the brake ends (at
+    a = 0, speed v_b), from which the window can go on (v_b within its backward envelope and the
+    dense limits ahead). None if no such brake ends before ``clear``."""
+    w, plim = pl.window, pl.plim
+    natural = st.v + st.a * abs(st.a) / (2.0 * plim.j_max)
+    if st.a >= 0.0 or natural <= 0.0:
+        return None
+    env = backward_envelope(w, plim, clear)
+    inner = [i for i in range(1, len(w)) if w.reason[i] not in _CAP_ONLY]
+
+    def attempt(v_b: float):
+        m = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_b, 2.0 * max(st.v, plim.v_max) + 1.0)
+        end = st.s + m.s_end if m is not None else np.inf
+        if m is None or end >= clear - plim.v_max * pl.period:
+            return None
+        passed = [i for i in inner if w.s[i] <= end]
+        if passed and np.any(m.speed_at_distance(np.array([w.s[i] - st.s for i in passed]))
+                             > np.array([w.limit[i] for i in passed]) * (1.0 + REPAIR_DETECT_TOLERANCE)):
+            return None
+        n = next((i for i in range(1, len(w)) if w.s[i] > end), None)
+        if n is None or (v_b > env[n] and min_transition_distance(env[n], v_b, plim.a_max, plim.j_max) > w.s[n] - end):
+            return None
+        if v_b > _dense_bound(dense, end, v_b, plim) or min(abs(x - end) for x in w.s) <= 1e-9 * max(end, 1.0):
+            return None
+        smp = _samples(pl, st, m, stop=False)
+        chk = _check(pl, st, smp, feed_cap)
+        return None if np.any(chk[-1]) else (m, smp, chk)
+
+    best, lo, hi = attempt(natural), 0.0, natural
+    if best is None:
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            r = attempt(mid)
+            if r is not None:
+                best, lo = (r, mid), mid
+            else:
+                hi = mid
+            if best is not None and hi - lo <= SPEED_BISECTION_RTOL * hi:
+                break
+        if best is None:
+            return None
+        best, v_b = best
+    else:
+        v_b = natural
+    m, smp, chk = best
+    end = st.s + m.s_end
+    jn = w.insert(float(pl.chain.u_of_s(np.array([end]))[0]), end, v_b, "retime")
+    return TransitionResult(junction=jn, speed=v_b, motion=m, samples=smp, check=chk)
 
 
 # -- committing samples that are not the window's ------------------------------------------------
