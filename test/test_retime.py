@@ -4,6 +4,8 @@ sample measured here from the samples and the curve (not the planner's figures),
 across the splice with the running plan's state, the exact end, points on the curve, s against
 scipy quadrature of |C'(u)|."""
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, example, given, settings
@@ -164,9 +166,9 @@ def ruckig_stop(v: float, a: float, A: float, J: float, T: float):
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                                   HealthCheck.filter_too_much])
-@given(where=st.floats(0.0, 0.95), boost=st.floats(1.0, 1.6), brake=st.floats(0.0, 1.0), scale=SCALES)
+@given(where=st.floats(0.0, 0.95), boost=st.floats(1.0, 1.6), brake=st.floats(-0.5, 1.0), scale=SCALES)
 def test_retime_from_a_brake_faster_than_the_plan_keeps_every_limit(butterfly_fast, where, boost, brake, scale):
-    """A state braking faster than the plan near a corner (as the stop of a bridge made in the node,
+    """A state faster than the plan near a corner (as the cruise or stop of a bridge made in the node,
     ros.stream_bridge, whose ceiling is the curvature at its rows, not the plan's junctions): if
     Ruckig's stop from it keeps the centripetal and chord-error limits at every sample with 2 %
     to spare and never reverses, the re-timing finds a way on (before session 11, from 12 of 150
@@ -186,12 +188,14 @@ def test_retime_from_a_brake_faster_than_the_plan_keeps_every_limit(butterfly_fa
 
 
 def test_retime_from_the_stop_of_a_bridge_before_the_tight_corner(butterfly):
-    """The state a bridge's stop (a 1.5 override after 0.5) had 1.5 mm before the butterfly's
-    tight corner (limit 32.5 mm/s) when the planning process was asked again (session 10, held
-    the job): braking there first to ~31.3 mm/s passes the corner within its limit."""
-    start = PathState(k=1939, u=0.32114256051998813, s=123.61078644329805, v=50.59, a=-420.0, j=-20000.0)
+    """States a bridge (a 1.5 override after 0.5) had before the butterfly's tight corner (limit
+    32.5 mm/s) when the planning process was asked again (sessions 10, 11: the job held): in its
+    stop 1.5 mm before it, in its cruise at 55 mm/s; braking there first passes the corner within
+    its limit."""
     lim = butterfly.doc.limits
-    for scale in (0.5, 1.0, 1.5):
+    for start, scale in itertools.product([
+            PathState(k=1939, u=0.32114256051998813, s=123.61078644329805, v=50.59, a=-420.0, j=-20000.0),
+            PathState(k=1916, u=0.317463267492443, s=122.39665644329806, v=55.0, a=0.0, j=0.0)], (0.5, 1.0, 1.5)):
         planner, smp = retimed(butterfly, start, scale)
         check_motion(butterfly.curve, lim, start, smp, cap_of(butterfly, scale), held=False)
         assert smp.u[-1] == 1.0 and not planner.figures.violations

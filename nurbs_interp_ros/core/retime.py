@@ -273,8 +273,8 @@ def find_transition(pl, st) -> TransitionResult:
 
 
 def braked_transition(pl, st, feed_cap: float, dense, clear: float) -> TransitionResult | None:
-    """A state braking too fast for a junction just ahead (as a stop made in the node passes a
-    tight corner, ros.stream_bridge) reaches none at a = 0 below its limit, and every transition
+    """A state too fast for a junction just ahead (as the cruise or the stop of a bridge made in the
+    node before a tight corner, ros.stream_bridge) reaches none at a = 0 below its limit, and every transition
     to the junctions beyond passes it too fast. It brakes on at once instead (Ruckig's velocity
     interface) to the largest speed v_b whose brake passes every junction on the way within its
     limit and keeps the sample limits; a "retime" junction is inserted where the brake ends (at
@@ -282,7 +282,7 @@ def braked_transition(pl, st, feed_cap: float, dense, clear: float) -> Transitio
     dense limits ahead). None if no such brake ends before ``clear``."""
     w, plim = pl.window, pl.plim
     natural = st.v + st.a * abs(st.a) / (2.0 * plim.j_max)
-    if st.a >= 0.0 or natural <= 0.0:
+    if natural <= 0.0:
         return None
     env = backward_envelope(w, plim, clear)
     inner = [i for i in range(1, len(w)) if w.reason[i] not in _CAP_ONLY]
