@@ -65,7 +65,7 @@ def resume_to_the_end(doc, robot, feed, rows, k: int, scale: float):
     wait_spliced(feed)
     read_to_end(feed, rows, k)
     assert feed.trouble is None, feed.trouble
-    out = check_rows(doc, robot, rows, [1.0])
+    out = check_rows(doc, robot, rows, [max(1.0, scale)])
     limits_at_every_row(doc, rows)
     return out
 
@@ -252,25 +252,46 @@ def test_a_higher_override_is_made_in_the_node_below_what_the_curvature_allows(r
     assert check_change(rows, b, lim, sc, first) >= 10
 
 
-def test_a_higher_override_before_a_tight_corner_gets_no_bridge(robot, butterfly_doc):
-    """At 0.5 (50 mm/s) a corner about 10 mm ahead allows 9 mm/s: a change to 1.5 (150 mm/s),
-    or half of it, leaves no room for the cruise and a stop before it - no bridge (the planning
-    process re-times); a twentieth of it would fit, a lower override fits too."""
+def test_a_higher_override_before_a_tight_corner_goes_part_of_the_way(robot, butterfly_doc):
+    """At 0.5 (50 mm/s) a corner about 10 mm ahead allows 9 mm/s: a change to 1.5 (150 mm/s), or
+    half of it, leaves no room for the cruise and a stop before it; a twentieth of it (55 mm/s)
+    fits, and the bridge goes there. The planning process can re-time from every row of that
+    bridge, its short cruise and its stop before the corner included (session 10: from some of
+    them core.retime found no transition, and the job held); then on to the exact end."""
+    from test_retime import check_motion
+
+    from nurbs_interp_ros.config import planner_config
+    from nurbs_interp_ros.core.lookahead import LookaheadConfig, collect, plan_lookahead
+    from nurbs_interp_ros.core.path_state import PathState
+    from nurbs_interp_ros.core.plan import curve_from_document
     from nurbs_interp_ros.ros.stream_bridge import HIGHER_PARTS
-    rows = []
-    lim = butterfly_doc.limits
+    rows, asked = [], []
+    lim, sc = butterfly_doc.limits, butterfly_doc.length_scale_to_m
     with job_feed(robot, butterfly_doc) as (job, feed):
         k, b0 = bridge_at(feed, rows, robot, 816, 0.5)
         k = read_until_spliced(feed, rows, k, b0.gen, 1800)
         k = read(feed, rows, k, 1825 - k)
         wait_rows(feed, k + 300)
         i0, _, (q1, f1), _, ahead = feed.peek(13)
-        assert feed.scale_streamed == 0.5 and HIGHER_PARTS == (1.0, 0.5)
-        assert _make(feed, None, robot, CFG, 1.5, i0, f1, q1, ahead, 30) is None
+        assert feed.scale_streamed == 0.5 and HIGHER_PARTS[-1] == 0.05
         for part, fits in ((1.0, False), (0.5, False), (0.05, True)):
             v_to = 0.5 * lim.feedrate + part * lim.feedrate
             assert (_make_at_speed(feed, robot, i0, f1, q1, ahead, v_to) is not None) == fits, part
-        assert _make(feed, None, robot, CFG, 0.4, i0, f1, q1, ahead, 30) is not None
+        real = job.retime
+        job.retime = lambda *a, **kw: asked.append(a)          # the process does not answer
+        k, b = bridge_at(feed, rows, robot, k, 1.5)
+        assert b.v_to == pytest.approx(0.55 * lim.feedrate)
+        while not (feed.held and k > feed.held_index + 5):
+            k = read(feed, rows, k, 1)
+        assert [a[0] for a in asked] == [b.ask_index]
+        curve, cfg = curve_from_document(butterfly_doc), planner_config()
+        for i in range(b.ask_index, feed.held_index, 4):
+            u, s, v, a, j = rows[i][3] / [1, sc, sc, sc, sc]
+            start = PathState(k=i, u=u, s=s, v=max(v, 0.0), a=a, j=j)
+            planner = plan_lookahead(butterfly_doc, cfg, LookaheadConfig(chunk_samples=500), start=start, feed_scale=1.5)
+            check_motion(curve, lim, start, collect(planner), 1.5 * lim.feedrate, held=False)
+        job.retime = real
+        resume_to_the_end(butterfly_doc, robot, feed, rows, k, 1.5)
 
 
 def _make_at_speed(feed, robot, i0, f1, q1, ahead, v_to):

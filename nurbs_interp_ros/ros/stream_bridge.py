@@ -58,10 +58,9 @@ BRIDGE_AHEAD = 120             # rows solved ahead of the stream once the proces
 BRIDGE_BATCH = 20              # rows per batch after the first (ros.stream_hold.FIRST_BATCH)
 _SPEED_TOLERANCE = 1e-6        # of the feedrate: v(s) <= v_old(s) + this (interpolated v_old)
 JOINT_MARGIN = 0.8             # of the joints' velocity and acceleration limits, predicted
-HIGHER_PARTS = (1.0, 0.5)      # of a higher override's change the bridge goes to, the first whose
-                               # cruise and stop fit below the curvature ahead (smaller parts fit
-                               # before tight corners, but there a late answer's ask again falls
-                               # into the bridge's stop, from where core.retime finds no transition)
+HIGHER_PARTS = (1.0, 0.5, 0.2, 0.05)  # of a higher override's change the bridge goes to, the
+                               # first whose cruise and stop fit below the curvature ahead (the
+                               # small ones before tight corners)
 _CHECK_MARGIN = 1e-3           # of each limit, kept free where the bridge is decided (at u's first
                                # guess: the chord error there is off by up to ~6e-5 of the limit)
 
