@@ -10,9 +10,11 @@ import numpy as np
 
 __all__ = ["JerkMotion", "ruckig_motion", "transition_motion"]
 
-# speed_at_distance: Newton steps on a phase's s(tau) (quadratic from a bracket's middle; bisection
+# speed_at_distance: Newton steps on a phase's s(tau), from the guess at its start speed (bisection
 # where a step leaves the bracket: 2^-40 of the phase at worst).
 SPEED_NEWTON_STEPS = 40
+SPEED_S_RTOL = 1e-14           # of max(|s|, 1): s(tau) this near s ends the search (and of the
+                               # largest speed: a phase's lowest speed below -this is a reversal)
 
 
 @dataclass(frozen=True)
@@ -51,8 +53,8 @@ class JerkMotion:
         with np.errstate(divide="ignore", invalid="ignore"):
             turn = np.where(self.j != 0.0, -self.a0 / self.j, -1.0)       # where a phase's speed turns
         low = np.where((turn > 0) & (turn < length), self.v0 + turn * (self.a0 + 0.5 * self.j * turn), self.v0)
-        if np.any(low < 0.0):                    # s(t) not monotone (a brake below v = 0): bisection in time
-            lo, hi = np.zeros(s.size), np.full(s.size, self.duration)
+        if np.any(low < -SPEED_S_RTOL * (np.max(np.abs(self.v0)) + 1.0)):   # s(t) not monotone (a brake
+            lo, hi = np.zeros(s.size), np.full(s.size, self.duration)       # below v = 0): bisection in time
             for _ in range(60):
                 mid = 0.5 * (lo + hi)
                 below = self.evaluate(mid)[0] < s
@@ -61,14 +63,19 @@ class JerkMotion:
         k = np.clip(np.searchsorted(self.s0, s, side="right") - 1, 0, self.t0.size - 1)
         lo, hi = np.zeros(s.size), length[k]
         s0, v0, a0, j = self.s0[k], self.v0[k], self.a0[k], self.j[k]
-        tau = 0.5 * hi
-        for _ in range(SPEED_NEWTON_STEPS):
-            f = s0 + tau * (v0 + tau * (0.5 * a0 + j * tau / 6.0)) - s
-            lo, hi = np.where(f < 0, tau, lo), np.where(f < 0, hi, tau)
-            v = v0 + tau * (a0 + 0.5 * j * tau)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                step = tau - f / v
-            tau = np.where(np.isfinite(step) & (step > lo) & (step < hi), step, 0.5 * (lo + hi))
+        close = SPEED_S_RTOL * np.maximum(np.abs(s), 1.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau = (s - s0) / v0                  # first guess: the phase's start speed
+            tau = np.where(np.isfinite(tau) & (tau > 0.0) & (tau < hi), tau, 0.5 * hi)
+            for _ in range(SPEED_NEWTON_STEPS):
+                f = s0 + tau * (v0 + tau * (0.5 * a0 + j * tau / 6.0)) - s
+                open_ = np.abs(f) > close            # (a point found stays: no bisection away from it)
+                if not open_.any():
+                    break
+                lo, hi = np.where(open_ & (f < 0), tau, lo), np.where(open_ & (f > 0), tau, hi)
+                step = tau - f / (v0 + tau * (a0 + 0.5 * j * tau))
+                step = np.where(np.isfinite(step) & (step >= lo) & (step <= hi), step, 0.5 * (lo + hi))
+                tau = np.where(open_, step, tau)
         return np.maximum(v0 + tau * (a0 + 0.5 * j * tau), 0.0)
 
 
