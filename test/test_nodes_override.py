@@ -170,8 +170,9 @@ def test_override_steps_mid_curve(system):
     # (that each cap holds between the changes is checked on the pipeline in one process:
     # test_stream_override.py; here the limits at every setpoint, the statuses and the end)
     assert len(end["retimings"]) == 4 and all(r["reaction_ms"] > 0 for r in end["retimings"])
+    assert all(isinstance(r["late_ms"], float) for r in end["retimings"])   # the streamer's, at that setpoint
     print("\noverride reactions [ms]:", [r["reaction_ms"] for r in end["retimings"]], "tries:", [r.get("tries") for r in end["retimings"]], "stages:", [r.get("stages_ms") for r in end["retimings"]],
-          "plan_s:", [c.get("plan_s") for c in changes], "by:", [(r.get("by"), r.get("first_out_ms")) for r in end["retimings"]], "node:", [(c.get("lead"), c.get("setup_ms"), c.get("tries"), c.get("index")) for c in changes])
+          "plan_s:", [c.get("plan_s") for c in changes], "by:", [(r.get("by"), r.get("first_out_ms"), r.get("late_ms")) for r in end["retimings"]], "node:", [(c.get("lead"), c.get("setup_ms"), c.get("tries"), c.get("index")) for c in changes])
 
 
 def test_hold_then_resume(system):

@@ -212,9 +212,9 @@ class FeedControl:
         return True
 
     # -- the streamer and the planning process ---------------------------------------------------------
-    def streamed(self, job: str, feed, i: int, feed_row) -> None:
-        """The streamer published curve setpoint i: a re-timing's first one ends its reaction;
-        the first held setpoint is reported ('held', u and s [m])."""
+    def streamed(self, job: str, feed, i: int, feed_row, late_ns: int | None = None) -> None:
+        """The streamer published curve setpoint i (``late_ns`` after its deadline): a re-timing's
+        first one ends its reaction; the first held setpoint is reported ('held', u and s [m])."""
         if self.pending:                       # the first setpoint of a re-timing asked for
             with feed._cv:                     # (the feed's thread adds to both meanwhile)
                 spliced, timings = dict(feed.spliced), list(feed.retime_timings)
@@ -222,6 +222,8 @@ class FeedControl:
                 for gen in [g for g in self.pending if i in _starts(spliced, g)]:
                     r = self.pending.pop(gen)
                     r["reaction_ms"] = round((time.perf_counter() - r.pop("t_msg")) * 1e3, 3)
+                    if late_ns is not None:        # (of the reaction: the streamer behind its clock)
+                        r["late_ms"] = round(late_ns * 1e-6, 3)
                     r["spliced_at"], r["tries"] = i - 1, max(spliced) - gen + 1
                     r["stages_ms"] = next(({k: round(v, 3) for k, v in t.items() if k != "gen"}
                                            for t in reversed(timings) if t["gen"] >= gen), None)

@@ -397,7 +397,7 @@ class PlannerNode(ros.rclpy.node.Node):
                 self.pub_feed.publish(feed)
                 n_feed += 1
                 if seq is seq_curve and sj is not None:
-                    self.feed_ctl.streamed(job.id, seq_curve, k - n_app, fk)
+                    self.feed_ctl.streamed(job.id, seq_curve, k - n_app, fk, sent_at[-1] - t0 - k * PERIOD_NS)
             last = (k, qk, qdk, fk)
             k += 1
         rec = StreamRecord(sent_at, t0, w0, n_app, k, n_feed, last, cancelled)
