@@ -23,7 +23,7 @@ The windowed planner (``lookahead``) started from a :class:`~.path_state.PathSta
   A state braking too fast for a junction just ahead (it reaches none at a = 0 below its limit,
   and every transition beyond passes it too fast) brakes on at once to a speed that passes it
   within its limit, and the window goes on from a "retime" junction where that brake ends
-  (:func:`braked_transition`).
+  (:func:`.retime_brake.braked_transition`).
 
 The transition's samples are committed as the planner's own (checked, figures), then the window
 continues from J as usual.
@@ -237,7 +237,13 @@ def find_transition(pl, st) -> TransitionResult:
     dense = _dense_limits(pl, st.s, min(clear, s_r + 1.5 * pl.stats.braking_distance))
     if s_r < clear - cap * pl.period and min(abs(x - s_r) for x in w.s) > 2.0 * cap * pl.period:
         w.insert(float(pl.chain.u_of_s(np.array([s_r]))[0]), s_r, cap, "retime")
+    from .retime_brake import braked_transition, too_fast_ahead
     attempts, relaxed, need = 0, False, _first_chunk(pl)
+    if too_fast_ahead(pl, st):                       # (the search below would fail at every junction)
+        braked = braked_transition(pl, st, feed_cap, dense, clear)
+        if braked is not None:
+            braked.attempts = 1
+            return braked
     for _ in range(pl.cfg.max_repair_iterations + 2):
         env = backward_envelope(w, plim, clear)
         last = next((i for i in range(1, len(w)) if w.s[i] >= s_r), len(w) - 1)
@@ -270,61 +276,6 @@ def find_transition(pl, st) -> TransitionResult:
         pl.stats.repairs += 1
     raise PlanningError(f"re-timing: no transition from u = {st.u:.9f} (v = {st.v:.6g}, a = {st.a:.6g}) "
                         f"into the plan at feed cap {cap:.6g} keeps the limits")
-
-
-def braked_transition(pl, st, feed_cap: float, dense, clear: float) -> TransitionResult | None:
-    """A state too fast for a junction just ahead (as the cruise or the stop of a bridge made in the
-    node before a tight corner, ros.stream_bridge) reaches none at a = 0 below its limit, and every transition
-    to the junctions beyond passes it too fast. It brakes on at once instead (Ruckig's velocity
-    interface) to the largest speed v_b whose brake passes every junction on the way within its
-    limit and keeps the sample limits; a "retime" junction is inserted where the brake ends (at
-    a = 0, speed v_b), from which the window can go on (v_b within its backward envelope and the
-    dense limits ahead). None if no such brake ends before ``clear``."""
-    w, plim = pl.window, pl.plim
-    natural = st.v + st.a * abs(st.a) / (2.0 * plim.j_max)
-    if natural <= 0.0:
-        return None
-    env = backward_envelope(w, plim, clear)
-    inner = [i for i in range(1, len(w)) if w.reason[i] not in _CAP_ONLY]
-
-    def attempt(v_b: float):
-        m = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_b, 2.0 * max(st.v, plim.v_max) + 1.0)
-        end = st.s + m.s_end if m is not None else np.inf
-        if m is None or end >= clear - plim.v_max * pl.period:
-            return None
-        passed = [i for i in inner if w.s[i] <= end]
-        if passed and np.any(m.speed_at_distance(np.array([w.s[i] - st.s for i in passed]))
-                             > np.array([w.limit[i] for i in passed]) * (1.0 + REPAIR_DETECT_TOLERANCE)):
-            return None
-        n = next((i for i in range(1, len(w)) if w.s[i] > end), None)
-        if n is None or (v_b > env[n] and min_transition_distance(env[n], v_b, plim.a_max, plim.j_max) > w.s[n] - end):
-            return None
-        if v_b > _dense_bound(dense, end, v_b, plim) or min(abs(x - end) for x in w.s) <= 1e-9 * max(end, 1.0):
-            return None
-        smp = _samples(pl, st, m, stop=False)
-        chk = _check(pl, st, smp, feed_cap)
-        return None if np.any(chk[-1]) else (m, smp, chk)
-
-    best, lo, hi = attempt(natural), 0.0, natural
-    if best is None:
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            r = attempt(mid)
-            if r is not None:
-                best, lo = (r, mid), mid
-            else:
-                hi = mid
-            if best is not None and hi - lo <= SPEED_BISECTION_RTOL * hi:
-                break
-        if best is None:
-            return None
-        best, v_b = best
-    else:
-        v_b = natural
-    m, smp, chk = best
-    end = st.s + m.s_end
-    jn = w.insert(float(pl.chain.u_of_s(np.array([end]))[0]), end, v_b, "retime")
-    return TransitionResult(junction=jn, speed=v_b, motion=m, samples=smp, check=chk)
 
 
 # -- committing samples that are not the window's ------------------------------------------------
