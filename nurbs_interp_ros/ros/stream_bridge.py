@@ -50,8 +50,10 @@ from .stream_hold import SetupEstimate, _hand_on, take_over_ahead
 __all__ = ["BridgeRows", "BridgeStart", "bridge_in_node", "warm_up", "BRIDGE_AFTER", "BRIDGE_AHEAD"]
 
 # Cruise setpoints after the planning process's ask (it answers in 9-40 ms here; once in a
-# while in 170 ms): its chunks usually replace the bridge long before the stop at its end.
-BRIDGE_AFTER = 150
+# while in 170 ms, and with 150 the nodes held at a bridge's end in 2 of 36 runs of
+# test_nodes_override's steps in session 11): its chunks usually replace the bridge long before
+# the stop at its end.
+BRIDGE_AFTER = 300
 MIN_AFTER = 40                 # fewer than this: no bridge (the rows ahead are too few)
 BRIDGE_AHEAD = 120             # rows solved ahead of the stream once the process is asked (a late
                                # answer is asked for again within them: ChunkFeed._splice)
