@@ -84,6 +84,8 @@ def test_a_bridge_whose_re_timing_never_comes_holds_and_is_resumed_by_feed_hold_
         (holding,) = node.states("holding")
         assert holding["by"] == "bridge" and "did not come" in holding["reason"] and node.ctl.hold
         assert len(asked) == 1
+        # what the bridge asked for, in the status: its one ask, after the row the stream was at
+        assert [a["index"] for a in holding["asks"]] == [asked[0][0]] and holding["asks"][0]["ahead"] > 0
         node.read(100, pace=0.0)
         job.retime = real
         node.ctl.on_hold(types.SimpleNamespace(data=False))

@@ -6,6 +6,7 @@ unchanged (the FK of every streamed joint setpoint on the curve), the exact end 
 from __future__ import annotations
 
 import json
+import os
 import time
 
 import numpy as np
@@ -19,7 +20,9 @@ TOL = 1.0 + 1e-6
 
 @pytest.fixture(scope="module")
 def system():
-    with running_system() as s:
+    """The nodes (test_nodes_e2e.running_system); NURBS_PLANNER_ARGS: extra ROS arguments of the
+    planner node, e.g. "-p realtime_priority:=40" to measure the reactions with SCHED_FIFO."""
+    with running_system(tuple(os.environ.get("NURBS_PLANNER_ARGS", "").split())) as s:
         col = s[0]
         ros = col.ros
         col.pub_override = col.node.create_publisher(ros.std_msgs.msg.Float64, "feed_override", 10)

@@ -233,7 +233,10 @@ class FeedControl:
             self.hold = True                   # an override bridge's stop: its re-timing never came
             self.log.warning(f"job {job!r}: held at the end of the override's bridge (the planning "
                              "process did not re-time it in time); feed_hold false resumes")
-            self.status(job, "holding", override=self.override, by="bridge",
+            now = time.monotonic()
+            asks = [{"gen": g, "index": k, "ahead": a, "ms_ago": round((now - t) * 1e3, 1)}
+                    for g, k, a, t in list(feed.asks) if g > self._bridge_gen]
+            self.status(job, "holding", override=self.override, by="bridge", asks=asks,
                         reason="the re-timing of the override did not come before the end of the node's bridge")
         if self.hold and feed.held and i >= feed.held_index and not feed.announced:
             feed.announced = True

@@ -48,6 +48,9 @@ class ChunkFeed(NodeRows, HeldResume):
         self.prepared_gens: set[int] = set()  # generations of resumes prepared while held
         self.bridge_asks: set[int] = set()    # generations asked for by an override's bridge (ask_after)
         self.retries = 0          # re-timings asked for again because the first came too late
+        # the latest asks (gen, curve setpoint, setpoints ahead of the streamer, monotonic time):
+        # what a bridge that ended at rest asked for (FeedControl reports them)
+        self.asks: collections.deque = collections.deque(maxlen=8)
         # per re-timing spliced in: where its time went [s] from the ask (planning process: in
         # the pipe, core plan, first chunk's IK + checks; back through the pipe to the splice)
         self.retime_timings: list[dict] = []
@@ -276,6 +279,7 @@ class ChunkFeed(NodeRows, HeldResume):
             state = (float(f[0]), float(f[1]) / sc, max(float(f[2]) / sc, 0.0), float(f[3]) / sc, float(f[4]) / sc)
         self._pending = {"gen": gen, "i": i, "scale": scale, "lead": lead, "tries": 1,
                          "t": time.monotonic(), "kind": self._kind(scale)}
+        self.asks.append((gen, i, i - self._read, self._pending["t"]))
         self._cv.notify_all()                          # a producer waiting in _push goes on
         return i, scale, gen, state, before
 
