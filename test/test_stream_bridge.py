@@ -252,12 +252,15 @@ def test_a_higher_override_is_made_in_the_node_below_what_the_curvature_allows(r
     assert check_change(rows, b, lim, sc, first) >= 10
 
 
-def test_a_higher_override_before_a_tight_corner_goes_part_of_the_way(robot, butterfly_doc):
+def test_a_higher_override_before_a_tight_corner_gets_no_bridge_and_retimes_from_a_small_one(
+        robot, butterfly_doc, monkeypatch):
     """At 0.5 (50 mm/s) a corner about 10 mm ahead allows 9 mm/s: a change to 1.5 (150 mm/s), or
-    half of it, leaves no room for the cruise and a stop before it; a twentieth of it (55 mm/s)
-    fits, and the bridge goes there. The planning process can re-time from every row of that
-    bridge, its short cruise and its stop before the corner included (session 10: from some of
-    them core.retime found no transition, and the job held); then on to the exact end."""
+    half of it, leaves no room for the cruise and a stop before it - no bridge (the planning
+    process re-times); a twentieth of it (55 mm/s) would fit. Made with that part, the planning
+    process can re-time from every row of the bridge, its short cruise and its stop before the
+    corner included (session 10: from some of them core.retime found no transition, and the job
+    held); then on to the exact end."""
+    from nurbs_interp_ros.ros import stream_bridge
     from test_retime import check_motion
 
     from nurbs_interp_ros.config import planner_config
@@ -273,10 +276,12 @@ def test_a_higher_override_before_a_tight_corner_goes_part_of_the_way(robot, but
         k = read(feed, rows, k, 1825 - k)
         wait_rows(feed, k + 300)
         i0, _, (q1, f1), _, ahead = feed.peek(13)
-        assert feed.scale_streamed == 0.5 and HIGHER_PARTS[-1] == 0.05
+        assert feed.scale_streamed == 0.5 and HIGHER_PARTS == (1.0, 0.5)
+        assert _make(feed, None, robot, CFG, 1.5, i0, f1, q1, ahead, 30) is None
         for part, fits in ((1.0, False), (0.5, False), (0.05, True)):
             v_to = 0.5 * lim.feedrate + part * lim.feedrate
             assert (_make_at_speed(feed, robot, i0, f1, q1, ahead, v_to) is not None) == fits, part
+        monkeypatch.setattr(stream_bridge, "HIGHER_PARTS", (1.0, 0.5, 0.05))
         real = job.retime
         job.retime = lambda *a, **kw: asked.append(a)          # the process does not answer
         k, b = bridge_at(feed, rows, robot, k, 1.5)

@@ -60,9 +60,12 @@ BRIDGE_AHEAD = 120             # rows solved ahead of the stream once the proces
 BRIDGE_BATCH = 20              # rows per batch after the first (ros.stream_hold.FIRST_BATCH)
 _SPEED_TOLERANCE = 1e-6        # of the feedrate: v(s) <= v_old(s) + this (interpolated v_old)
 JOINT_MARGIN = 0.8             # of the joints' velocity and acceleration limits, predicted
-HIGHER_PARTS = (1.0, 0.5, 0.2, 0.05)  # of a higher override's change the bridge goes to, the
-                               # first whose cruise and stop fit below the curvature ahead (the
-                               # small ones before tight corners)
+HIGHER_PARTS = (1.0, 0.5)      # of a higher override's change the bridge goes to, the first whose
+                               # cruise and stop fit below the curvature ahead (a fifth or a
+                               # twentieth fit before tight corners, and core.retime goes on from
+                               # their rows, but their cruise there is short: under load the
+                               # planning process's answer came too late for it, 3 of ~50 node runs
+                               # held at the bridge's end, session 11)
 _CHECK_MARGIN = 1e-3           # of each limit, kept free where the bridge is decided (at u's first
                                # guess: the chord error there is off by up to ~6e-5 of the limit)
 
