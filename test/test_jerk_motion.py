@@ -12,16 +12,16 @@ A, J = 2000.0, 20000.0
 
 
 def ruckig_trajectory(v0, a0, v_target, v_max, distance):
+    """Ruckig's own trajectory of the same motion (the oracle: its at_time, not JerkMotion's phases)."""
     import ruckig
     inp = ruckig.InputParameter(1)
-    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [v0], [a0]
-    inp.target_velocity, inp.target_acceleration = [v_target], [0.0]
-    inp.max_velocity, inp.min_velocity, inp.max_acceleration, inp.max_jerk = [v_max], [0.0], [A], [J]
+    fields = dict(current_position=0.0, current_velocity=v0, current_acceleration=a0, target_velocity=v_target,
+                  target_acceleration=0.0, max_velocity=v_max, min_velocity=0.0, max_acceleration=A, max_jerk=J,
+                  target_position=0.0 if distance is None else distance)
+    for name, value in fields.items():
+        setattr(inp, name, [value])
     if distance is None:
         inp.control_interface = ruckig.ControlInterface.Velocity
-        inp.target_position = [0.0]
-    else:
-        inp.target_position = [distance]
     traj = ruckig.Trajectory(1)
     ruckig.Ruckig(1).calculate(inp, traj)
     return traj
