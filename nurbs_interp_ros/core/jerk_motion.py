@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["JerkMotion", "ruckig_motion", "transition_motion"]
+__all__ = ["JerkMotion", "natural_speed", "ruckig_motion", "transition_motion", "velocity_change"]
 
 # speed_at_distance: Newton steps on a phase's s(tau), from the guess at its start speed (bisection
 # where a step leaves the bracket: 2^-40 of the phase at worst).
@@ -114,6 +114,17 @@ def ruckig_motion(v0: float, a0: float, a_max: float, j_max: float, v_target: fl
     return JerkMotion(t0=t0, s0=s, v0=v, a0=a, j=j, duration=float(traj.duration), s_end=s_end, v_end=float(v_target))
 
 
+def natural_speed(st, j_max: float) -> float:
+    """The speed a state (v, a) reaches taking its acceleration to 0 at once (jerk -+ j_max)."""
+    return st.v + st.a * abs(st.a) / (2.0 * j_max)
+
+
+def velocity_change(st, plim, v_target: float) -> JerkMotion | None:
+    """The time-optimal change of a state to (v_target, a = 0): Ruckig's velocity interface, its
+    velocity bound far above the state, the cap and the target."""
+    return ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_target, 2.0 * max(st.v, plim.v_max) + 1.0)
+
+
 def _then(first: JerkMotion, second: JerkMotion) -> JerkMotion:
     """``first`` followed by ``second`` (which starts in first's end state)."""
     return JerkMotion(t0=np.concatenate([first.t0, second.t0 + first.duration]),
@@ -131,7 +142,7 @@ def transition_motion(st, plim, v_end: float, distance: float) -> JerkMotion | N
     if st.v + max(st.a, 0.0) ** 2 / (2.0 * plim.j_max) > cap:
         first = None
         for v_b in (cap, v_end):          # brake at once to the cap (else to v_end), then on to the junction
-            brake = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_b, 2.0 * max(st.v, cap) + 1.0)
+            brake = velocity_change(st, plim, v_b)
             first = first or brake
             if brake is not None and brake.s_end < distance:
                 rest = ruckig_motion(v_b, 0.0, plim.a_max, plim.j_max, v_end, cap, distance - brake.s_end)
@@ -154,10 +165,10 @@ def settled_transition_motion(st, plim, v_end: float, distance: float) -> JerkMo
     cap = plim.v_max
     if st.a <= 0.0:
         return None
-    v_settled = st.v + st.a * st.a / (2.0 * plim.j_max)
+    v_settled = natural_speed(st, plim.j_max)
     if v_settled > cap:
         return None
-    first = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_settled, 2.0 * max(st.v, cap) + 1.0)
+    first = velocity_change(st, plim, v_settled)
     if first is None or first.s_end >= distance:
         return None
     rest = ruckig_motion(first.v_end, 0.0, plim.a_max, plim.j_max, v_end, cap, distance - first.s_end)

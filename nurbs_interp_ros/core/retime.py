@@ -35,7 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .jerk_motion import JerkMotion, ruckig_motion, settled_transition_motion, transition_motion
+from .jerk_motion import (JerkMotion, natural_speed, ruckig_motion, settled_transition_motion, transition_motion,
+                          velocity_change)
 from .lookahead_window import BlockClock
 from .plan import Block, Junction, PlanningError
 from .repair import REPAIR_ABS_FLOOR, REPAIR_DETECT_TOLERANCE, allowed_speed
@@ -154,7 +155,7 @@ def _best_speed(pl, st, jn: int, v_hi: float, feed_cap: float):
     if there is none) and the last failed attempt that broke a sample limit."""
     # Ruckig finds no motion where the junction is nearer than the shortest change to (v_end, 0):
     # the end speed is too low below the speed a -> 0 at once gives, too high above it
-    natural = st.v + st.a * abs(st.a) / (2.0 * pl.plim.j_max)
+    natural = natural_speed(st, pl.plim.j_max)
     verdict, res = _attempt(pl, st, jn, v_hi, feed_cap)
     if verdict == "low" and v_hi <= natural:   # on the edge (a running plan's brake to this junction): rounding
         verdict, res = _attempt(pl, st, jn, v_hi * (1.0 + EDGE_RTOL), feed_cap)
@@ -227,7 +228,7 @@ def find_transition(pl, st) -> TransitionResult:
     w, plim = pl.window, pl.plim
     cap = plim.v_max
     feed_cap = _feed_cap_during(pl, st)
-    change = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, cap, max(cap, st.v) * 2.0 + 1.0)
+    change = velocity_change(st, plim, cap)
     margin = max(RETIME_MARGIN_PERIODS, _first_chunk(pl) + 2) * cap * pl.period
     reach = (change.s_end if change is not None else 0.0) + margin
     s_r = st.s + reach
@@ -303,7 +304,7 @@ def commit_samples(pl, st, smp, chk) -> None:
 
 def _stop(pl, st) -> JerkMotion:
     plim = pl.plim
-    m = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, 0.0, max(st.v, plim.v_max) * 2.0 + 1.0)
+    m = velocity_change(st, plim, 0.0)
     if m is None:                                  # pragma: no cover - the velocity interface always solves
         raise PlanningError(f"hold: no jerk-limited stop from v = {st.v!r}, a = {st.a!r}")
     return m

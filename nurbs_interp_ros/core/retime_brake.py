@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .jerk_motion import ruckig_motion
+from .jerk_motion import natural_speed, velocity_change
 from .repair import REPAIR_DETECT_TOLERANCE
 from .retime import (_CAP_ONLY, SPEED_BISECTION_RTOL, TransitionResult, _check, _dense_bound, _samples,
                      backward_envelope)
@@ -32,15 +32,16 @@ def braked_transition(pl, st, feed_cap: float, dense, clear: float) -> Transitio
     samples first; they are tested at the speed found, and only where they fail bisected on too.
     None if no such brake ends before ``clear``."""
     w, plim = pl.window, pl.plim
-    natural = st.v + st.a * abs(st.a) / (2.0 * plim.j_max)
+    natural = natural_speed(st, plim.j_max)
     if natural <= 0.0:
         return None
     inner = [i for i in range(1, len(w)) if w.reason[i] not in _CAP_ONLY]
+    env = backward_envelope(w, plim, clear)
 
     def brake(v_b: float):
         """The brake to v_b if it ends before ``clear``, passes the junctions on the way and the
         window can go on from its end."""
-        m = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, v_b, 2.0 * max(st.v, plim.v_max) + 1.0)
+        m = velocity_change(st, plim, v_b)
         end = st.s + m.s_end if m is not None else np.inf
         if m is None or end >= clear - plim.v_max * pl.period:
             return None
@@ -55,7 +56,7 @@ def braked_transition(pl, st, feed_cap: float, dense, clear: float) -> Transitio
             return None
         return m if v_b <= _dense_bound(dense, end, v_b, plim) else None
 
-    def keeps(v_b: float, m):
+    def keeps(m):
         """(samples, check) if the brake's samples keep the limits, else None."""
         smp = _samples(pl, st, m, stop=False)
         chk = _check(pl, st, smp, feed_cap)
@@ -87,14 +88,13 @@ def braked_transition(pl, st, feed_cap: float, dense, clear: float) -> Transitio
 
     def both(v_b: float):
         m = brake(v_b)
-        found = keeps(v_b, m) if m is not None else None
+        found = keeps(m) if m is not None else None
         return None if found is None else (m, *found)
 
-    env = backward_envelope(w, plim, clear)
     fast = largest(brake, natural)               # no samples yet (cheap)
     if fast is None:
         return None
-    found = keeps(fast[1], fast[0])
+    found = keeps(fast[0])
     best = ((fast[0], *found), fast[1]) if found is not None else largest(both, fast[1], BRAKE_SAMPLES_RTOL)
     if best is None:
         return None
@@ -109,7 +109,7 @@ def too_fast_ahead(pl, st) -> bool:
     velocity interface): every transition passes it braking (braked_transition)."""
     w, plim = pl.window, pl.plim
     c = next((i for i in range(1, len(w)) if w.reason[i] not in _CAP_ONLY), None)
-    if c is None or w.limit[c] >= st.v + st.a * abs(st.a) / (2.0 * plim.j_max):
+    if c is None or w.limit[c] >= natural_speed(st, plim.j_max):
         return False
-    m = ruckig_motion(st.v, st.a, plim.a_max, plim.j_max, float(w.limit[c]), 2.0 * max(st.v, plim.v_max) + 1.0)
+    m = velocity_change(st, plim, float(w.limit[c]))
     return m is not None and m.s_end > w.s[c] - st.s
